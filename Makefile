@@ -1,0 +1,47 @@
+# Developer entry points. `make test` is the one command CI runs (see .ci/run and README).
+PYTHON ?= python3
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+# Test installs build the extension with the dev profile (optimised dependencies), sharing
+# artefacts with `cargo test`; `make release` builds the optimised wheel.
+export MATURIN_PEP517_ARGS ?= --profile dev
+
+.PHONY: venv install lint rust-test py-test test bench wheel clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+venv: $(BIN)/python
+
+install: venv
+	$(BIN)/pip install --quiet -e '.[test]'
+
+lint: install
+	cargo fmt --all --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
+	$(BIN)/python -m mypy.stubtest gtslam._core --allowlist scripts/stubtest-allowlist.txt
+
+rust-test:
+	cargo test --workspace --exclude gtslam_py
+	cargo bench --workspace --no-run
+
+py-test: install
+	$(BIN)/pytest
+
+test: lint rust-test py-test
+
+bench: venv
+	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test]'
+	cargo bench --workspace
+	$(BIN)/pytest benches/python --benchmark-enable --benchmark-only
+
+wheel: venv
+	$(BIN)/maturin build --release --out dist
+
+clean:
+	cargo clean
+	rm -rf $(VENV) dist python/gtslam/*.so

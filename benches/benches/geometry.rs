@@ -1,0 +1,3 @@
+//! Criterion benchmarks.
+#![allow(missing_docs)]
+fn main() {}

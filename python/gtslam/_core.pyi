@@ -1,0 +1,85 @@
+# Hand-written stubs of the Rust extension; checked by `python -m mypy.stubtest gtslam._core`.
+from collections.abc import Iterator
+from typing import Literal, final
+
+import numpy as np
+from numpy.typing import NDArray
+
+__version__: str
+
+class GtslamError(Exception): ...
+class EstimationError(GtslamError): ...
+
+# --- texture -------------------------------------------------------------------------------
+def histograms(image: NDArray[np.uint8]) -> NDArray[np.float64]: ...
+def kl_divergence(
+    p: NDArray[np.float64], q: NDArray[np.float64], eps: float = 1e-20, skip_empty: bool = True
+) -> float: ...
+def kld_score(
+    image: NDArray[np.uint8],
+    baseline: NDArray[np.float64],
+    eps: float = 1e-20,
+    skip_empty: bool = True,
+) -> float: ...
+def jih_score(image_a: NDArray[np.uint8], image_b: NDArray[np.uint8], bins: int = 256) -> float: ...
+@final
+class HistogramAccumulator:
+    def __init__(self) -> None: ...
+    @staticmethod
+    def from_counts(counts: NDArray[np.uint64]) -> HistogramAccumulator: ...
+    def add(self, image: NDArray[np.uint8]) -> None: ...
+    def counts(self) -> NDArray[np.uint64]: ...
+    def distribution(self) -> NDArray[np.float64]: ...
+    @property
+    def channels(self) -> int | None: ...
+    @property
+    def images(self) -> int: ...
+
+# --- geometry ------------------------------------------------------------------------------
+def ground_points(
+    pixels: NDArray[np.float64],
+    K: NDArray[np.float64],
+    T_RC: NDArray[np.float64],
+    mode: Literal["exact", "paper"] = "exact",
+) -> NDArray[np.float64]: ...
+def footprint(
+    K: NDArray[np.float64],
+    T_RC: NDArray[np.float64],
+    width: int,
+    height: int,
+    mode: Literal["exact", "paper"] = "exact",
+) -> NDArray[np.float64]: ...
+def overlap_area(poly_a: NDArray[np.float64], poly_b: NDArray[np.float64]) -> float: ...
+def overlap_areas(poly: NDArray[np.float64], polys: NDArray[np.float64]) -> NDArray[np.float64]: ...
+
+# --- estimate ------------------------------------------------------------------------------
+@final
+class RobustEstimate:
+    @property
+    def pose(self) -> tuple[float, float, float]: ...
+    @property
+    def cov(self) -> NDArray[np.float64]: ...
+    @property
+    def weights(self) -> NDArray[np.float64]: ...
+    @property
+    def iterations(self) -> int: ...
+    @property
+    def converged(self) -> bool: ...
+    @property
+    def inliers(self) -> int: ...
+    def __iter__(self) -> Iterator[tuple[float, float, float] | NDArray[np.float64]]: ...
+
+def estimate_transform(
+    points_a: NDArray[np.float64],
+    points_b: NDArray[np.float64],
+    loss: Literal["huber", "cauchy", "geman_mcclure", "none"] = "geman_mcclure",
+    c: float = 0.354,
+    sigma: float = 1.0,
+    init: Literal["ransac", "kabsch", "identity"] = "ransac",
+    ransac_threshold: float = 0.005,
+    ransac_confidence: float = 0.999,
+    ransac_max_iterations: int = 1000,
+    seed: int = 0,
+    max_iterations: int = 100,
+    tolerance: float = 1e-10,
+) -> RobustEstimate: ...

@@ -1,0 +1,3 @@
+"""Subcommands of the ``gtslam`` command line, one module each."""
+
+from __future__ import annotations
