@@ -1,3 +1,109 @@
-//! Criterion benchmarks.
+//! Criterion benchmarks of the geometry kernels: the paper's camera (1266 x 711 pixels, 0.72 m
+//! above the floor) and footprint-sized polygons (0.99 x 0.55 m) scattered over a 5 x 5 m floor.
 #![allow(missing_docs)]
-fn main() {}
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use gtslam_geometry::{footprint, overlap_area, overlap_areas, FloorCamera, ProjectionMode};
+use nalgebra::{Matrix3, Matrix4, Point2};
+
+const WIDTH: u32 = 1266;
+const HEIGHT: u32 = 711;
+
+/// SplitMix64: a tiny seeded generator, uniform in [0, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+/// A down-looking camera 0.72 m above the floor, tilted 3° forward, f = 1140 px.
+fn camera() -> FloorCamera {
+    let k = Matrix3::new(1140.0, 0.0, 633.0, 0.0, 1140.0, 355.5, 0.0, 0.0, 1.0);
+    let pitch = std::f64::consts::FRAC_PI_2 - 3f64.to_radians();
+    let (s, c) = pitch.sin_cos();
+    let t_rc = Matrix4::new(
+        c, 0.0, s, 0.05, //
+        0.0, 1.0, 0.0, 0.0, //
+        -s, 0.0, c, 0.72, //
+        0.0, 0.0, 0.0, 1.0,
+    );
+    FloorCamera::new(&k, &t_rc).expect("valid benchmark camera")
+}
+
+/// A 0.99 x 0.55 m rectangle centred at (x, y), rotated by `theta`, counter-clockwise.
+fn rectangle(x: f64, y: f64, theta: f64) -> [Point2<f64>; 4] {
+    let (s, c) = theta.sin_cos();
+    [
+        (-0.495, -0.275),
+        (0.495, -0.275),
+        (0.495, 0.275),
+        (-0.495, 0.275),
+    ]
+    .map(|(u, v)| Point2::new(x + c * u - s * v, y + s * u + c * v))
+}
+
+/// `count` rectangles at random positions and headings on a 5 x 5 m floor.
+fn scattered(count: usize, seed: u64) -> Vec<[Point2<f64>; 4]> {
+    let mut rng = Rng(seed);
+    (0..count)
+        .map(|_| {
+            let (x, y) = (5.0 * rng.next(), 5.0 * rng.next());
+            rectangle(x, y, std::f64::consts::TAU * rng.next())
+        })
+        .collect()
+}
+
+fn bench_projection(c: &mut Criterion) {
+    let camera = camera();
+    let mut rng = Rng(7);
+    let pixels: Vec<Point2<f64>> = (0..1000)
+        .map(|_| {
+            Point2::new(
+                f64::from(WIDTH) * rng.next(),
+                f64::from(HEIGHT) * rng.next(),
+            )
+        })
+        .collect();
+    let mut group = c.benchmark_group("ground_points");
+    for (name, mode) in [
+        ("exact_1000", ProjectionMode::Exact),
+        ("paper_1000", ProjectionMode::Paper),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter(|| camera.ground_points(black_box(&pixels), mode));
+        });
+    }
+    group.finish();
+    c.bench_function("footprint_1266x711", |b| {
+        b.iter(|| footprint(black_box(&camera), WIDTH, HEIGHT, ProjectionMode::Exact));
+    });
+}
+
+fn bench_overlap(c: &mut Criterion) {
+    let a = rectangle(2.5, 2.5, 0.3);
+    let b = rectangle(2.9, 2.7, 1.1);
+    c.bench_function("overlap_area_footprints", |bench| {
+        bench.iter(|| overlap_area(black_box(&a), black_box(&b)));
+    });
+    let map = scattered(10_000, 11);
+    let hits = overlap_areas(&a, &map).map_or(0, |v| v.iter().filter(|x| **x > 0.0).count());
+    assert!(
+        hits > 50,
+        "benchmark map should overlap the footprint ({hits} hits)"
+    );
+    c.bench_function("overlap_areas_1_vs_10000", |bench| {
+        bench.iter(|| overlap_areas(black_box(&a), black_box(&map)));
+    });
+}
+
+criterion_group!(benches, bench_projection, bench_overlap);
+criterion_main!(benches);

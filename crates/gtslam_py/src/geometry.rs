@@ -1,8 +1,111 @@
-//! Bindings of `gtslam_geometry`.
+//! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `overlap_area`, `overlap_areas`.
 
+use gtslam_geometry::{
+    footprint, overlap_area, overlap_areas, FloorCamera, GeometryError, ProjectionMode,
+};
+use nalgebra::Point2;
+use numpy::ndarray::Array2;
+use numpy::{IntoPyArray, PyArray1, PyArray2};
+use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
+use crate::convert;
+use crate::errors::IntoPyResult;
+
+impl<T> IntoPyResult<T> for Result<T, GeometryError> {
+    fn into_py_result(self) -> PyResult<T> {
+        // Every geometry error is a caller mistake in an argument's value.
+        self.map_err(|e| PyValueError::new_err(e.to_string()))
+    }
+}
+
+/// Checks `K` and `T_RC` and builds the camera.
+fn floor_camera(k: &Bound<'_, PyAny>, t_rc: &Bound<'_, PyAny>) -> PyResult<FloorCamera> {
+    let k = convert::matrix3(k, "K")?;
+    let t_rc = convert::matrix4(t_rc, "T_RC")?;
+    FloorCamera::new(&k, &t_rc).into_py_result()
+}
+
+/// An `(N, 2)` float64 array of points.
+fn points_array<'py>(py: Python<'py>, points: &[Point2<f64>]) -> Bound<'py, PyArray2<f64>> {
+    Array2::from_shape_fn((points.len(), 2), |(i, j)| points[i][j]).into_pyarray(py)
+}
+
+/// An image size in pixels: a positive int.
+fn image_size(value: i64, name: &str) -> PyResult<u32> {
+    u32::try_from(value).ok().filter(|v| *v > 0).ok_or_else(|| {
+        PyValueError::new_err(format!(
+            "{name} must be a positive number of pixels (at most {}), got {value}",
+            u32::MAX
+        ))
+    })
+}
+
+#[allow(non_snake_case)]
+#[pyfunction(name = "ground_points", signature = (pixels, K, T_RC, mode = "exact"))]
+fn ground_points_py<'py>(
+    py: Python<'py>,
+    pixels: &Bound<'py, PyAny>,
+    K: &Bound<'py, PyAny>,
+    T_RC: &Bound<'py, PyAny>,
+    mode: &str,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pixels = convert::points(pixels, "pixels")?;
+    let camera = floor_camera(K, T_RC)?;
+    let mode = mode.parse::<ProjectionMode>().into_py_result()?;
+    let floor = py
+        .detach(|| camera.ground_points(&pixels, mode))
+        .into_py_result()?;
+    Ok(points_array(py, &floor))
+}
+
+#[allow(non_snake_case)]
+#[pyfunction(name = "footprint", signature = (K, T_RC, width, height, mode = "exact"))]
+fn footprint_py<'py>(
+    py: Python<'py>,
+    K: &Bound<'py, PyAny>,
+    T_RC: &Bound<'py, PyAny>,
+    width: i64,
+    height: i64,
+    mode: &str,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let camera = floor_camera(K, T_RC)?;
+    let (width, height) = (image_size(width, "width")?, image_size(height, "height")?);
+    let mode = mode.parse::<ProjectionMode>().into_py_result()?;
+    let corners = footprint(&camera, width, height, mode).into_py_result()?;
+    Ok(points_array(py, &corners))
+}
+
+#[pyfunction(name = "overlap_area")]
+fn overlap_area_py(poly_a: &Bound<'_, PyAny>, poly_b: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let a = convert::points(poly_a, "poly_a")?;
+    let b = convert::points(poly_b, "poly_b")?;
+    overlap_area(&a, &b).into_py_result()
+}
+
+#[pyfunction(name = "overlap_areas")]
+fn overlap_areas_py<'py>(
+    py: Python<'py>,
+    poly: &Bound<'py, PyAny>,
+    polys: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let poly = convert::points(poly, "poly")?;
+    let (vertices, count, m) = convert::polygons(polys, "polys")?;
+    let areas = py
+        .detach(|| {
+            let polys: Vec<&[Point2<f64>]> =
+                (0..count).map(|k| &vertices[k * m..(k + 1) * m]).collect();
+            overlap_areas(&poly, &polys)
+        })
+        .into_py_result()?;
+    Ok(areas.into_pyarray(py))
+}
+
 /// Adds this module's functions and classes to `_core`.
-pub fn register(_m: &Bound<'_, PyModule>) -> PyResult<()> {
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(ground_points_py, m)?)?;
+    m.add_function(wrap_pyfunction!(footprint_py, m)?)?;
+    m.add_function(wrap_pyfunction!(overlap_area_py, m)?)?;
+    m.add_function(wrap_pyfunction!(overlap_areas_py, m)?)?;
     Ok(())
 }
