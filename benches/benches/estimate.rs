@@ -1,3 +1,107 @@
-//! Criterion benchmarks.
+//! Criterion benchmarks of the robust SE(2) estimator on 1 000 matches, 40 % of them false.
 #![allow(missing_docs)]
-fn main() {}
+
+use std::hint::black_box;
+
+use criterion::{criterion_group, criterion_main, Criterion};
+use gtslam_estimate::{estimate_rigid_transform, EstimateConfig, Init, Loss};
+use nalgebra::{Isometry2, Point2, Vector2};
+
+const MATCHES: usize = 1000;
+const OUTLIER_FRACTION: f64 = 0.4;
+
+/// SplitMix64: a tiny seeded generator, uniform in [0, 1).
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        (z >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    /// A point uniform over a 0.6 m × 0.35 m camera footprint.
+    fn point(&mut self) -> Point2<f64> {
+        Point2::new(0.6 * self.next() - 0.3, 0.35 * self.next() - 0.175)
+    }
+
+    /// Roughly Gaussian noise of standard deviation `sigma` (sum of 4 uniforms).
+    fn noise(&mut self, sigma: f64) -> f64 {
+        let s: f64 = (0..4).map(|_| self.next() - 0.5).sum();
+        s * sigma * 3f64.sqrt()
+    }
+}
+
+/// Matches between successive floor frames: the true motion with 0.2 mm noise, and false
+/// matches placed uniformly over the footprint.
+fn matches(seed: u64) -> (Vec<Point2<f64>>, Vec<Point2<f64>>, Isometry2<f64>) {
+    let mut rng = Rng(seed);
+    let truth = Isometry2::new(Vector2::new(0.12, -0.05), 0.4);
+    let outliers = (OUTLIER_FRACTION * MATCHES as f64) as usize;
+    let points_b: Vec<_> = (0..MATCHES).map(|_| rng.point()).collect();
+    let points_a = points_b
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            if i < outliers {
+                truth * rng.point()
+            } else {
+                truth * p + Vector2::new(rng.noise(2e-4), rng.noise(2e-4))
+            }
+        })
+        .collect();
+    (points_a, points_b, truth)
+}
+
+fn bench_estimate(c: &mut Criterion) {
+    let (points_a, points_b, truth) = matches(7);
+    let mut group = c.benchmark_group("estimate_1000_matches_40pct_outliers");
+    let losses = [
+        ("huber", Loss::Huber { c: 1.345 }),
+        ("cauchy", Loss::Cauchy { c: 1.0 }),
+        ("geman_mcclure", Loss::GemanMcClure { c: 0.354 }),
+    ];
+    for (init_name, init) in [
+        ("ransac", Init::Ransac),
+        ("kabsch", Init::Kabsch),
+        ("identity", Init::Identity),
+    ] {
+        for (loss_name, loss) in losses {
+            // The default profile's tight σ; the paper's σ = 1 m is benchmarked below.
+            let config = EstimateConfig {
+                loss,
+                sigma: 0.005,
+                init,
+                ..EstimateConfig::default()
+            };
+            // The robust starts must recover the motion; from the identity, Geman–McClure with
+            // a tight σ may stall in a wrong basin (why the default start is RANSAC).
+            let error = estimate_rigid_transform(&points_a, &points_b, &config)
+                .map(|e| (e.pose.translation.vector - truth.translation.vector).norm());
+            let robust_start = init != Init::Identity;
+            assert!(
+                matches!(error, Ok(e) if !robust_start || e < 1e-4),
+                "{init_name}/{loss_name}: {error:?}"
+            );
+            group.bench_function(format!("{init_name}/{loss_name}/sigma_5mm"), |b| {
+                b.iter(|| {
+                    estimate_rigid_transform(black_box(&points_a), black_box(&points_b), &config)
+                });
+            });
+        }
+    }
+    let paper = EstimateConfig {
+        init: Init::Identity,
+        ..EstimateConfig::default()
+    };
+    group.bench_function("identity/geman_mcclure/paper_sigma_1m", |b| {
+        b.iter(|| estimate_rigid_transform(black_box(&points_a), black_box(&points_b), &paper));
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench_estimate);
+criterion_main!(benches);

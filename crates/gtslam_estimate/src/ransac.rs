@@ -1,0 +1,158 @@
+//! Seeded, deterministic two-point RANSAC for a rigid 2-D transform.
+//!
+//! Two correspondences determine an SE(2) hypothesis: the rotation that turns `b_j − b_i` onto
+//! `a_j − a_i`, and the translation that maps the pair's midpoints. The best hypothesis (most
+//! inliers, then the smallest inlier residual sum) is refined by Kabsch over its inliers. The
+//! number of samples adapts to the best inlier ratio so far, as in OpenCV, up to a cap.
+
+use nalgebra::UnitComplex;
+
+use crate::kabsch::{Matches, Rigid};
+use crate::RansacConfig;
+
+/// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fast, well-mixed generator, enough for
+/// drawing sample indices reproducibly without a `rand` dependency.
+#[derive(Debug, Clone)]
+pub(crate) struct SplitMix64(u64);
+
+impl SplitMix64 {
+    /// A generator for `seed`.
+    pub fn new(seed: u64) -> Self {
+        Self(seed)
+    }
+
+    /// The next 64 random bits.
+    pub fn next_u64(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+
+    /// A uniform index in `0..n` (`n >= 1`), by Lemire's multiply-shift.
+    pub fn below(&mut self, n: usize) -> usize {
+        ((u128::from(self.next_u64()) * n as u128) >> 64) as usize
+    }
+}
+
+/// The hypothesis of correspondences `i` and `j`; `None` when either pair of points coincides.
+fn hypothesis(matches: &Matches, i: usize, j: usize) -> Option<Rigid> {
+    let (ai, bi) = matches.pair(i);
+    let (aj, bj) = matches.pair(j);
+    let (da, db) = (aj - ai, bj - bi);
+    if da.norm_squared() <= 0.0 || db.norm_squared() <= 0.0 {
+        return None;
+    }
+    let rotation = UnitComplex::new(db.perp(&da).atan2(db.dot(&da)));
+    Some(Matches::rigid(rotation, (ai + aj) * 0.5, (bi + bj) * 0.5))
+}
+
+/// Samples needed to draw one all-inlier pair with probability `confidence`, given `inliers`
+/// of `n` points (pairs are drawn without replacement), capped at `cap`.
+fn required_samples(inliers: usize, n: usize, confidence: f64, cap: usize) -> usize {
+    let p_pair = (inliers as f64 / n as f64) * (inliers.saturating_sub(1) as f64 / (n - 1) as f64);
+    let denominator = (-p_pair).ln_1p(); // ln(1 − p_pair) <= 0
+    if denominator >= 0.0 {
+        return cap;
+    }
+    let k = ((1.0 - confidence).ln() / denominator).ceil();
+    if k < cap as f64 {
+        (k as usize).max(1)
+    } else {
+        cap
+    }
+}
+
+/// The refined best RANSAC hypothesis (centred), or `None` when no sample yielded one (every
+/// drawn pair had coincident points). Needs at least two matches.
+pub(crate) fn ransac_rigid(matches: &Matches, config: &RansacConfig) -> Option<Rigid> {
+    let n = matches.len();
+    debug_assert!(n >= 2);
+    let threshold_sq = config.threshold * config.threshold;
+    let mut rng = SplitMix64::new(config.seed);
+    let mut best: Option<(Rigid, usize, f64)> = None;
+    let mut needed = config.max_iterations;
+    let mut drawn = 0;
+    while drawn < needed {
+        drawn += 1;
+        let i = rng.below(n);
+        let j = rng.below(n - 1);
+        let j = if j >= i { j + 1 } else { j };
+        let Some(pose) = hypothesis(matches, i, j) else {
+            continue;
+        };
+        let (count, sum) = matches.score(&pose, threshold_sq);
+        let better = best.as_ref().is_none_or(|&(_, best_count, best_sum)| {
+            count > best_count || (count == best_count && sum < best_sum)
+        });
+        if better {
+            best = Some((pose, count, sum));
+            needed = required_samples(count, n, config.confidence, config.max_iterations);
+        }
+    }
+    let (pose, count, _) = best?;
+    if count < 2 {
+        return Some(pose);
+    }
+    // Kabsch over the inliers of the best hypothesis.
+    let inlier = |r2: f64| if r2 < threshold_sq { 1.0 } else { 0.0 };
+    let mut weights = vec![0.0; n];
+    matches.map_residuals_sq(&pose, inlier, &mut weights);
+    matches.fit(&weights)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Isometry2, Point2, Vector2};
+
+    #[test]
+    fn splitmix_reference_values() {
+        // First outputs for seed 0 from the reference implementation (Vigna's splitmix64.c).
+        let mut rng = SplitMix64::new(0);
+        assert_eq!(rng.next_u64(), 0xE220_A839_7B1D_CDAF);
+        assert_eq!(rng.next_u64(), 0x6E78_9E6A_A1B9_65F4);
+    }
+
+    #[test]
+    fn below_stays_in_range_and_covers_it() {
+        let mut rng = SplitMix64::new(7);
+        let mut seen = [false; 5];
+        for _ in 0..1000 {
+            let k = rng.below(5);
+            assert!(k < 5);
+            seen[k] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+
+    #[test]
+    fn required_samples_follows_the_formula() {
+        // 50 % inliers of many points: ln(0.001) / ln(0.75) = 24.01 -> 25.
+        assert_eq!(required_samples(50_000, 100_000, 0.999, 1000), 25);
+        assert_eq!(required_samples(10, 10, 0.999, 1000), 1);
+        assert_eq!(required_samples(1, 10, 0.999, 1000), 1000);
+        assert_eq!(required_samples(0, 10, 0.999, 77), 77);
+    }
+
+    #[test]
+    fn hypothesis_of_two_exact_matches_is_exact() -> Result<(), String> {
+        let truth = Isometry2::new(Vector2::new(-1.0, 3.0), 3.1);
+        let b = [Point2::new(0.2, 0.1), Point2::new(-0.4, 0.9)];
+        let a = [truth * b[0], truth * b[1]];
+        let matches = Matches::new(&a, &b);
+        let pose = matches.to_isometry(&hypothesis(&matches, 0, 1).ok_or("no hypothesis")?);
+        assert!((pose.translation.vector - truth.translation.vector).norm() < 1e-12);
+        assert!((pose.rotation.angle() - 3.1).abs() < 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn coincident_pairs_give_no_hypothesis() {
+        let a = [Point2::new(1.0, 1.0), Point2::new(1.0, 1.0)];
+        let b = [Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)];
+        assert!(hypothesis(&Matches::new(&a, &b), 0, 1).is_none());
+        assert!(ransac_rigid(&Matches::new(&a, &b), &RansacConfig::default()).is_none());
+    }
+}

@@ -1,0 +1,140 @@
+"""Robust SE(2) transform estimation from matched floor points (method.md §4).
+
+The authors' ``TransformEstimator`` minimises the robust cost ``Σ ρ(‖T⁻¹ p_aᵢ − p_bᵢ‖ / σ)``
+with GTSAM's Levenberg–Marquardt from the identity. :func:`estimate_transform` reaches the
+same stationary point by iteratively reweighted least squares with closed-form weighted Kabsch
+steps, from a RANSAC, Kabsch or identity start, in Rust, and returns the covariance GTSAM's
+``Marginals`` gives for that problem.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from gtslam import _core
+from gtslam._arrays import as_float64
+from gtslam._core import RobustEstimate
+
+__all__ = ["RobustEstimate", "estimate_transform"]
+
+Loss = Literal["huber", "cauchy", "geman_mcclure", "none"]
+Init = Literal["ransac", "kabsch", "identity"]
+
+
+def estimate_transform(
+    points_a: Any,
+    points_b: Any,
+    loss: Loss = "geman_mcclure",
+    c: float = 0.354,
+    sigma: float = 1.0,
+    init: Init = "ransac",
+    ransac_threshold: float = 0.005,
+    ransac_confidence: float = 0.999,
+    ransac_max_iterations: int = 1000,
+    seed: int = 0,
+    max_iterations: int = 100,
+    tolerance: float = 1e-10,
+) -> RobustEstimate:
+    """Estimate the pose of frame b in frame a from point correspondences.
+
+    Finds ``T = (x, y, theta)`` with ``points_a ≈ R(theta) @ points_b + (x, y)``, i.e. the
+    ``T`` of GTSAM's ``p_a = T · p_b``, which ``BetweenFactorPose2(frame_a, frame_b, T)``
+    expects. The residual of match ``i`` is ``r_i = T⁻¹ p_a_i − p_b_i`` and its whitened norm
+    ``e_i = ‖r_i‖ / sigma = ‖p_a_i − R p_b_i − t‖ / sigma``. The estimate is a stationary point
+    of ``Σ ρ(e_i)`` found by IRLS: each step solves the weighted problem in closed form
+    (weighted 2-D Kabsch) with the weights ``w(e_i)`` of the current pose, until the step
+    ``‖(Δx, Δy, Δtheta)‖`` is below ``tolerance`` or after ``max_iterations`` steps.
+
+    Parameters
+    ----------
+    points_a, points_b
+        ``(N, 2)`` float64 arrays of matched points in metres (``points_a[i]`` in frame a
+        matches ``points_b[i]`` in frame b); equal ``N``, finite. Integer arrays are converted.
+    loss
+        Robust kernel on ``e`` with constant ``c`` (GTSAM's definitions): ``"huber"``
+        (``w = 1`` if ``e <= c`` else ``c / e``), ``"cauchy"`` (``w = c² / (c² + e²)``),
+        ``"geman_mcclure"`` (``w = c⁴ / (c² + e²)²``) or ``"none"`` (``w = 1``).
+    c
+        Kernel constant, > 0. The paper uses Geman–McClure with ``c = 0.354``.
+    sigma
+        Isotropic point noise in metres, > 0. The paper's ``sigma = 1`` makes the kernel almost
+        quadratic at floor-image scales (method.md §8.1 item 4); a few millimetres rejects
+        false matches.
+    init
+        Start of IRLS. ``"ransac"``: seeded, deterministic two-point RANSAC (inlier when
+        ``‖p_a − R p_b − t‖ < ransac_threshold``, sample count adapted to the inlier ratio and
+        ``ransac_confidence``, at most ``ransac_max_iterations``; pairs with coincident points
+        are skipped), its best hypothesis refined by Kabsch over its inliers, then IRLS over
+        all points. ``"kabsch"``: closed-form Kabsch over all points. ``"identity"``: the
+        identity pose, as the authors' Levenberg–Marquardt starts.
+    ransac_threshold
+        Inlier threshold in metres, > 0; also defines :attr:`RobustEstimate.inliers`.
+    ransac_confidence
+        In (0, 1): probability of drawing at least one all-inlier pair.
+    ransac_max_iterations
+        Cap on RANSAC samples, >= 1.
+    seed
+        Non-negative seed of the RANSAC sampler; the same seed gives the same result.
+    max_iterations
+        Cap on IRLS steps, >= 1.
+    tolerance
+        IRLS stops when a step is shorter than this (metres and radians), > 0.
+
+    Returns
+    -------
+    RobustEstimate
+        Frozen result: ``.pose`` ``(x, y, theta)`` in metres and radians, theta in (−π, π];
+        ``.cov`` the 3×3 covariance in GTSAM Pose2 tangent order (x, y, theta), body frame of
+        ``T``: ``sigma² (Σ w_i J_iᵀ J_i)⁻¹`` with ``J_i = [[−1, 0, q_iy], [0, −1, −q_ix]]``,
+        ``q_i = T⁻¹ p_a_i`` and the final weights, which equals
+        ``gtsam.Marginals(...).marginalCovariance`` of the robust problem; ``.weights``
+        ``(N,)`` final IRLS weights in [0, 1]; ``.inliers`` the number of matches with
+        ``‖p_a − R p_b − t‖ < ransac_threshold`` at the solution (whatever ``init``);
+        ``.iterations`` IRLS steps taken; ``.converged`` whether the last step was below
+        ``tolerance``. ``pose, cov = estimate_transform(...)`` unpacks it. The arrays are
+        read-only.
+
+    Raises
+    ------
+    TypeError
+        If the points are not real-valued 2-D arrays.
+    ValueError
+        For a number of columns other than 2, unequal lengths, NaN or infinite coordinates, an
+        unknown ``loss`` or ``init``, or a parameter out of range.
+    gtslam.EstimationError
+        For degenerate geometry: fewer than 2 matches, all points of either set coincident, or
+        final weights that leave fewer than two effectively distinct points (every weight ≈ 0
+        but one), which makes the information matrix singular.
+
+    Notes
+    -----
+    Collinear points are *not* degenerate for a rigid 2-D fit: two distinct correspondences
+    already fix the rotation (the angle between the two difference vectors) and the
+    translation, and the information matrix of collinear points has determinant
+    ``W² · Σ w ‖q − q̄‖² > 0`` (``W = Σ w``, ``q̄`` the weighted centroid). So collinear matches
+    give the exact pose and a finite covariance, whose largest variance is the rotation's when
+    the line is short.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> b = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.2], [0.3, 0.1]])
+    >>> a = b @ np.array([[0.0, 1.0], [-1.0, 0.0]]) + [0.5, -0.2]  # theta = pi/2
+    >>> pose, cov = estimate_transform(a, b, sigma=0.01)
+    >>> np.round(pose, 9).tolist()
+    [0.5, -0.2, 1.570796327]
+    """
+    return _core.estimate_transform(
+        as_float64(points_a, "points_a"),
+        as_float64(points_b, "points_b"),
+        loss=loss,
+        c=c,
+        sigma=sigma,
+        init=init,
+        ransac_threshold=ransac_threshold,
+        ransac_confidence=ransac_confidence,
+        ransac_max_iterations=ransac_max_iterations,
+        seed=seed,
+        max_iterations=max_iterations,
+        tolerance=tolerance,
+    )
