@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from gtslam._core import EstimationError, GtslamError
 
-__all__ = ["ConfigError", "DatasetError", "EstimationError", "GtslamError"]
+__all__ = ["ConfigError", "DatasetError", "EstimationError", "FetchError", "GtslamError"]
 
 
 class ConfigError(GtslamError):
@@ -18,3 +18,7 @@ class ConfigError(GtslamError):
 
 class DatasetError(GtslamError):
     """A dataset on disk is missing files or malformed; the message names the file and line."""
+
+
+class FetchError(GtslamError):
+    """A download failed: the Hub is unreachable, refuses access, or lacks the revision."""

@@ -1,0 +1,468 @@
+"""Multi-session ground-texture datasets in the authors' layout: :class:`Dataset`.
+
+The layout (method.md §1, described in :mod:`gtslam.layout`) is one path file
+``path{K}_meters.txt`` per session ``K`` listing image paths and robot poses, plus
+``camera_matrix.txt``, ``camera_pose.txt`` and optionally ``vocabulary.bow``. Opening a dataset
+reads and checks every text file and that every image exists; images are decoded only when
+:meth:`Frame.image` is called, so a dataset never sits in memory.
+"""
+
+from __future__ import annotations
+
+import math
+import shutil
+from collections.abc import Collection, Iterable, Iterator, Sequence
+from dataclasses import dataclass, field, replace
+from os import PathLike
+from pathlib import Path
+from typing import Literal, overload
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.camera import R_CO, Camera
+from gtslam.errors import DatasetError
+from gtslam.layout import (
+    CAMERA_MATRIX_FILE,
+    CAMERA_POSE_FILE,
+    VOCABULARY_FILE,
+    Pose,
+    find_path_files,
+    format_matrix,
+    format_pose,
+    path_file_name,
+    read_matrix,
+    read_path_file,
+    rigid_problem,
+    select_sessions,
+)
+
+__all__ = ["Dataset", "Frame", "Session"]
+
+#: Largest angle [deg] between the optical axis and straight down for which ``T_RC`` counts as
+#: a downward-facing camera in a convention (the two conventions' axes are 90° apart).
+MAX_TILT_DEG = 30.0
+
+CameraFrame = Literal["body", "optical"]
+ImageFormat = Literal["png", "jpg"]
+StrPath = str | PathLike[str]
+
+
+@dataclass(frozen=True, slots=True)
+class Frame:
+    """One image of a session and the robot's ground-truth pose when it was taken.
+
+    ``session`` is the session number ``K`` of ``path{K}_meters.txt``, ``index`` the frame's
+    position in its session after dropping unreliable (``*``) poses, ``image_path`` the absolute
+    image path and ``pose`` the robot's ``(x, y, theta)`` in the world [m, m, rad].
+    ``source`` names where the frame is listed (``file:line``) and ``image_size`` is the
+    ``(width, height)`` that :meth:`image` enforces (``None``: any size).
+    """
+
+    session: int
+    index: int
+    image_path: Path
+    pose: Pose
+    source: str = field(default="", compare=False)
+    image_size: tuple[int, int] | None = field(default=None, compare=False)
+
+    def image(self) -> NDArray[np.uint8]:
+        """Decode the image as BGR uint8 ``(H, W, 3)``.
+
+        Raises :class:`DatasetError` if the file is missing, cannot be decoded, or does not
+        have the dataset's image size.
+        """
+        listed = f" (listed at {self.source})" if self.source else ""
+        if not self.image_path.is_file():
+            raise DatasetError(f"{self.image_path}: image file does not exist{listed}")
+        import cv2
+
+        decoded = cv2.imread(str(self.image_path), cv2.IMREAD_COLOR)
+        if decoded is None:
+            raise DatasetError(
+                f"{self.image_path}: cannot decode the image (corrupt or not an image){listed}"
+            )
+        image = np.asarray(decoded, dtype=np.uint8)
+        size = (image.shape[1], image.shape[0])
+        if self.image_size is not None and size != self.image_size:
+            raise DatasetError(
+                f"{self.image_path}: the image is {size[0]}x{size[1]} pixels but the dataset's "
+                f"images are {self.image_size[0]}x{self.image_size[1]}{listed}"
+            )
+        return image
+
+
+@dataclass(frozen=True, slots=True)
+class Session(Sequence[Frame]):
+    """The frames of one session, in order; ``session`` is its number ``K``."""
+
+    session: int
+    frames: tuple[Frame, ...] = field(repr=False)
+    path_file: Path | None = None
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    @overload
+    def __getitem__(self, index: int) -> Frame: ...
+    @overload
+    def __getitem__(self, index: slice) -> tuple[Frame, ...]: ...
+    def __getitem__(self, index: int | slice) -> Frame | tuple[Frame, ...]:
+        return self.frames[index]
+
+    def __iter__(self) -> Iterator[Frame]:
+        return iter(self.frames)
+
+    def poses(self) -> NDArray[np.float64]:
+        """The ground-truth poses as an ``(N, 3)`` array of ``x, y, theta`` [m, m, rad]."""
+        return np.array([frame.pose for frame in self.frames], dtype=np.float64).reshape(-1, 3)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Dataset:
+    """A multi-session dataset on disk; create it with :meth:`open` or :meth:`write`.
+
+    ``root`` is the directory holding the path files, ``camera`` the :class:`Camera` (``K``,
+    ``T_RC`` in the camera body frame, image size), ``sessions`` the sessions sorted by number
+    (numbers may have gaps) and ``vocabulary_path`` the ``vocabulary.bow`` file or ``None``.
+    """
+
+    root: Path
+    camera: Camera
+    sessions: tuple[Session, ...]
+    vocabulary_path: Path | None = None
+
+    @classmethod
+    def open(
+        cls,
+        path: StrPath,
+        camera_frame: CameraFrame = "body",
+        sessions: Collection[int] | None = None,
+    ) -> Dataset:
+        """Open the dataset in directory ``path``.
+
+        Parameters
+        ----------
+        path
+            The directory holding ``path{K}_meters.txt``, ``camera_matrix.txt`` and
+            ``camera_pose.txt``.
+        camera_frame
+            The convention of ``T_RC`` in ``camera_pose.txt``. ``"body"`` (the authors'): the
+            camera frame has x along the optical axis, y left, z up. ``"optical"``: x right,
+            y down, z along the optical axis; ``T_RC`` is converted to the body convention.
+            The file is checked to look down at the floor in the chosen convention.
+        sessions
+            Session numbers to load (default: every path file).
+
+        Raises
+        ------
+        DatasetError
+            For a missing or malformed file, naming the file and line; the images are checked
+            to exist here and decoded (and size-checked) by :meth:`Frame.image` or
+            :meth:`verify`. Every session must keep at least one frame.
+        """
+        if camera_frame not in ("body", "optical"):
+            raise ValueError(f"camera_frame must be 'body' or 'optical', got {camera_frame!r}")
+        if sessions is not None and not sessions:
+            raise ValueError("sessions must name at least one session (None: all)")
+        root = Path(path).resolve()
+        if not root.is_dir():
+            raise DatasetError(f"{root}: not a directory")
+        path_files = find_path_files(root)
+        if not path_files:
+            raise DatasetError(f"{root}: no session path files (path{{K}}_meters.txt)")
+        path_files = select_sessions(root, path_files, sessions)
+        K = _read_intrinsics(root / CAMERA_MATRIX_FILE)
+        T_RC = _read_mounting(root / CAMERA_POSE_FILE, camera_frame)
+
+        listed = {number: _listed_frames(root, number, file) for number, file in path_files.items()}
+        first = next(iter(listed.values()))[0].image()
+        size = (first.shape[1], first.shape[0])
+        loaded = tuple(
+            Session(number, tuple(replace(f, image_size=size) for f in frames), path_files[number])
+            for number, frames in listed.items()
+        )
+        vocabulary = root / VOCABULARY_FILE
+        return cls(
+            root, Camera(K, T_RC, *size), loaded, vocabulary if vocabulary.is_file() else None
+        )
+
+    @classmethod
+    def write(
+        cls,
+        path: StrPath,
+        camera: Camera,
+        sessions: Iterable[tuple[int, Iterable[tuple[NDArray[np.uint8], Sequence[float]]]]],
+        *,
+        image_format: ImageFormat = "png",
+        overwrite: bool = False,
+        vocabulary: StrPath | None = None,
+    ) -> Dataset:
+        """Write a dataset in the authors' layout and return it opened.
+
+        Parameters
+        ----------
+        path
+            The directory to create. A non-empty directory is refused unless ``overwrite``.
+        camera
+            The camera; its ``T_RC`` must be in the body convention and look down.
+        sessions
+            ``(K, frames)`` pairs, ``frames`` an iterable of ``(image_bgr, (x, y, theta))``
+            with BGR uint8 images of the camera's size. Both are consumed lazily, so a
+            generator can render one image at a time. Images go to
+            ``session_{K}/{index:06d}.{image_format}``; poses are written to round-trip
+            exactly (theta is normalised to (-pi, pi]).
+        image_format
+            ``"png"`` (lossless, the default) or ``"jpg"``.
+        overwrite
+            Write into a non-empty directory, first deleting the files of a previous dataset
+            there (path files, camera files, ``vocabulary.bow``, ``session_*`` directories);
+            other files are kept.
+        vocabulary
+            A vocabulary file to copy in as ``vocabulary.bow``.
+
+        Raises
+        ------
+        ValueError
+            For an invalid camera, session number, image or pose, an empty session or no
+            session; the directory then holds what was written up to that point.
+        FileExistsError
+            If ``path`` is a non-empty directory and ``overwrite`` is false.
+        """
+        if image_format not in ("png", "jpg"):
+            raise ValueError(f"image_format must be 'png' or 'jpg', got {image_format!r}")
+        problem = _mounting_problem(camera.T_RC, "body")
+        if problem is not None:
+            raise ValueError(f"camera.T_RC: {problem}")
+        root = Path(path)
+        vocabulary_target = root / VOCABULARY_FILE
+        copy_vocabulary = vocabulary is not None and not _same_file(vocabulary, vocabulary_target)
+        if vocabulary is not None and not Path(vocabulary).is_file():
+            raise FileNotFoundError(f"vocabulary file {vocabulary} does not exist")
+        _prepare_directory(root, overwrite, keep_vocabulary=vocabulary is not None)
+
+        (root / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
+        (root / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
+        written: set[int] = set()
+        for number, frames in sessions:
+            if not isinstance(number, int | np.integer) or number < 0 or number in written:
+                raise ValueError(f"session numbers must be distinct integers >= 0, got {number!r}")
+            written.add(int(number))
+            _write_session(root, int(number), frames, camera, image_format)
+        if not written:
+            raise ValueError("no sessions to write")
+        if vocabulary is not None and copy_vocabulary:
+            shutil.copyfile(vocabulary, vocabulary_target)
+        return cls.open(root)
+
+    def session(self, number: int) -> Session:
+        """The session numbered ``number`` (the ``K`` of ``path{K}_meters.txt``)."""
+        for session in self.sessions:
+            if session.session == number:
+                return session
+        numbers = ", ".join(str(s.session) for s in self.sessions)
+        raise KeyError(f"no session {number}; the dataset has sessions {numbers}")
+
+    def frames(self) -> Iterator[Frame]:
+        """Every frame of every session, in session order."""
+        for session in self.sessions:
+            yield from session
+
+    @property
+    def frame_count(self) -> int:
+        """The number of frames over all sessions."""
+        return sum(len(session) for session in self.sessions)
+
+    def verify(self, progress: bool = True) -> None:
+        """Decode every image and check its size, with a progress bar on stderr.
+
+        Raises :class:`DatasetError` listing every unreadable or wrongly sized image.
+        """
+        from tqdm.auto import tqdm  # type: ignore[import-untyped, unused-ignore]
+
+        problems = []
+        for frame in tqdm(
+            self.frames(),
+            total=self.frame_count,
+            desc="verifying images",
+            unit="image",
+            disable=not progress,
+        ):
+            try:
+                frame.image()
+            except DatasetError as error:
+                problems.append(str(error))
+        if problems:
+            shown = "; ".join(problems[:10])
+            more = f"; and {len(problems) - 10} more" if len(problems) > 10 else ""
+            raise DatasetError(
+                f"{self.root}: {len(problems)} of {self.frame_count} images are bad: {shown}{more}"
+            )
+
+    def summary(self) -> str:
+        """A few lines describing the dataset: sessions, frame counts, image size, camera."""
+        camera = self.camera
+        vocabulary = self.vocabulary_path.name if self.vocabulary_path else "no vocabulary"
+        lines = [
+            f"{self.root}: {_count(len(self.sessions), 'session')}, "
+            f"{_count(self.frame_count, 'frame')}, images {camera.width}x{camera.height}, "
+            f"camera {camera.height_m:.3f} m above the floor, {vocabulary}"
+        ]
+        lines += [
+            f"  session {s.session}: {_count(len(s), 'frame')}"
+            + (f" ({s.path_file.name})" if s.path_file else "")
+            for s in self.sessions
+        ]
+        return "\n".join(lines)
+
+    def __repr__(self) -> str:
+        numbers = [s.session for s in self.sessions]
+        return (
+            f"Dataset(root={str(self.root)!r}, sessions={numbers}, frames={self.frame_count}, "
+            f"image={self.camera.width}x{self.camera.height})"
+        )
+
+
+def _count(number: int, noun: str) -> str:
+    return f"{number} {noun}{'' if number == 1 else 's'}"
+
+
+def _listed_frames(root: Path, number: int, path_file: Path) -> list[Frame]:
+    """The frames that a path file lists, each image checked to exist (size not yet known)."""
+    frames = []
+    for index, entry in enumerate(read_path_file(path_file)):
+        image_path = root / entry.image
+        if not image_path.is_file():
+            raise DatasetError(f"{path_file}:{entry.line}: image {entry.image} does not exist")
+        frames.append(Frame(number, index, image_path, entry.pose, f"{path_file}:{entry.line}"))
+    return frames
+
+
+def _read_intrinsics(path: Path) -> NDArray[np.float64]:
+    K = read_matrix(path, (3, 3))
+    if np.abs(K[2] - (0.0, 0.0, 1.0)).max() > 1e-9 or abs(K[1, 0]) > 1e-9:
+        raise DatasetError(
+            f"{path}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]; row 2 starts with "
+            f"{K[1, 0]:g} and row 3 is {' '.join(f'{v:g}' for v in K[2])}"
+        )
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise DatasetError(
+            f"{path}: the focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} must be > 0"
+        )
+    return K
+
+
+def _read_mounting(path: Path, camera_frame: CameraFrame) -> NDArray[np.float64]:
+    T_RC = read_matrix(path, (4, 4))
+    problem = _mounting_problem(T_RC, camera_frame)
+    if problem is not None:
+        raise DatasetError(f"{path}: {problem}")
+    if camera_frame == "optical":
+        T_RC = T_RC.copy()
+        T_RC[:3, :3] = T_RC[:3, :3] @ R_CO.T
+    return T_RC
+
+
+def _mounting_problem(T_RC: NDArray[np.float64], camera_frame: CameraFrame) -> str | None:
+    """Why ``T_RC`` is not a downward camera's mounting in ``camera_frame``, or ``None``."""
+    problem = rigid_problem(T_RC)
+    if problem is not None:
+        return f"T_RC is not a rigid transform: {problem}"
+    if T_RC[2, 3] <= 0:
+        return (
+            f"the camera height T_RC[2, 3] = {T_RC[2, 3]:g} m must be positive (the robot "
+            "frame's origin lies on the floor and the camera above it)"
+        )
+    R_RC = T_RC[:3, :3]
+    tilt = {"body": _tilt_deg((R_RC @ R_CO)[:, 2]), "optical": _tilt_deg(R_RC[:, 2])}
+    other: CameraFrame = "optical" if camera_frame == "body" else "body"
+    if tilt[camera_frame] <= MAX_TILT_DEG:
+        return None
+    conventions = (
+        "the camera body frame (x along the optical axis, y left, z up; the authors' "
+        "convention, method.md §1.3) and the optical frame (x right, y down, z along the "
+        "optical axis) are related by R_CO = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], so "
+        "R_body = R_optical @ R_COᵀ with the translation unchanged"
+    )
+    if tilt[other] <= MAX_TILT_DEG and camera_frame == "body":
+        return (
+            "T_RC appears to be given for the camera's optical frame: read that way its "
+            f"optical axis is {tilt['optical']:.0f}° from straight down, but gtslam expects "
+            f"the camera body frame, in which it is {tilt['body']:.0f}° off; {conventions}; "
+            "convert the file, or open it with camera_frame='optical' to convert it when reading"
+        )
+    if tilt[other] <= MAX_TILT_DEG:
+        return (
+            "camera_frame='optical' was requested but T_RC is already in the camera body frame "
+            f"(its optical axis is {tilt['body']:.0f}° from straight down that way); "
+            f"{conventions}; open it with camera_frame='body'"
+        )
+    return (
+        "the camera does not look down at the floor in either convention: its optical axis "
+        f"is {tilt['body']:.0f}° from straight down read as the camera body frame (x along the "
+        f"optical axis) and {tilt['optical']:.0f}° read as the optical frame (z along the "
+        f"optical axis); gtslam needs a downward-facing camera (within {MAX_TILT_DEG:.0f}°)"
+    )
+
+
+def _tilt_deg(axis: NDArray[np.float64]) -> float:
+    """Angle between a unit direction in the robot frame and straight down [deg]."""
+    return math.degrees(math.acos(max(-1.0, min(1.0, -float(axis[2])))))
+
+
+def _same_file(a: StrPath, b: Path) -> bool:
+    return b.exists() and Path(a).resolve() == b.resolve()
+
+
+def _prepare_directory(root: Path, overwrite: bool, keep_vocabulary: bool) -> None:
+    """Create ``root``; refuse a non-empty one unless ``overwrite``, then clear the old layout."""
+    if root.exists() and not root.is_dir():
+        raise NotADirectoryError(f"{root} exists and is not a directory")
+    if root.is_dir() and any(root.iterdir()):
+        if not overwrite:
+            raise FileExistsError(
+                f"{root} is not empty; pass overwrite=True to replace the dataset in it"
+            )
+        old = [*root.glob("path*_meters.txt"), root / CAMERA_MATRIX_FILE, root / CAMERA_POSE_FILE]
+        if not keep_vocabulary:
+            old.append(root / VOCABULARY_FILE)
+        for file in old:
+            file.unlink(missing_ok=True)
+        for directory in root.glob("session_*"):
+            if directory.is_dir():
+                shutil.rmtree(directory)
+    root.mkdir(parents=True, exist_ok=True)
+
+
+def _write_session(
+    root: Path,
+    number: int,
+    frames: Iterable[tuple[NDArray[np.uint8], Sequence[float]]],
+    camera: Camera,
+    image_format: ImageFormat,
+) -> None:
+    import cv2
+
+    folder = f"session_{number}"
+    (root / folder).mkdir(exist_ok=True)
+    lines = []
+    shape = (camera.height, camera.width, 3)
+    for index, (image, pose) in enumerate(frames):
+        where = f"session {number}, frame {index}"
+        if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.shape != shape:
+            got = f"{image.dtype} {image.shape}" if isinstance(image, np.ndarray) else image
+            raise ValueError(f"{where}: the image must be BGR uint8 of shape {shape}, got {got}")
+        values = tuple(float(v) for v in pose)
+        if len(values) != 3 or not all(math.isfinite(v) for v in values):
+            raise ValueError(f"{where}: the pose must be three finite numbers (x, y, theta)")
+        name = f"{folder}/{index:06d}.{image_format}"
+        try:
+            ok = cv2.imwrite(str(root / name), np.ascontiguousarray(image))
+        except cv2.error as error:
+            raise OSError(f"{root / name}: cannot write the image ({error})") from None
+        if not ok:
+            raise OSError(f"{root / name}: cannot write the image")
+        lines += [name, format_pose((values[0], values[1], values[2]))]
+    if not lines:
+        raise ValueError(f"session {number} has no frames; every session needs at least one")
+    (root / path_file_name(number)).write_text("\n".join(lines) + "\n", encoding="utf-8")

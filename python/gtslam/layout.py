@@ -1,0 +1,197 @@
+"""The text files of the authors' dataset layout (method.md §1), without the images.
+
+A dataset directory holds one path file ``path{K}_meters.txt`` per session ``K``: pairs of lines,
+an image path relative to the path file's directory, then the robot's pose in the world as the
+nine row-major values of a 3x3 homogeneous SE(2) matrix ``r00 r01 x r10 r11 y 0 0 1``
+(metres). A pose line containing ``*`` anywhere marks an unreliable pair, which is dropped.
+Beside the path files lie ``camera_matrix.txt`` (the 3x3 intrinsics ``K``), ``camera_pose.txt``
+(the 4x4 ``T_RC``) and optionally ``vocabulary.bow``. Numbers are whitespace separated.
+
+Every malformed case raises :class:`~gtslam.errors.DatasetError` with a ``file:line:`` prefix.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Collection
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.errors import DatasetError
+
+PATH_FILE = re.compile(r"path(\d+)_meters\.txt")
+CAMERA_MATRIX_FILE = "camera_matrix.txt"
+CAMERA_POSE_FILE = "camera_pose.txt"
+VOCABULARY_FILE = "vocabulary.bow"
+
+#: Largest deviation from orthonormality (and from the fixed last row) accepted in a rotation
+#: block; the authors' files print six decimals, so real rounding stays far below it.
+RIGID_TOLERANCE = 1e-3
+
+Pose = tuple[float, float, float]
+
+
+class PathEntry(NamedTuple):
+    """One kept image/pose pair of a path file."""
+
+    #: The image path as written, relative to the path file's directory.
+    image: str
+    #: ``(x, y, theta)`` of the robot in the world [m, m, rad], theta in (-pi, pi].
+    pose: Pose
+    #: 1-based line number of the image line (the pose follows on the next line).
+    line: int
+
+
+def path_file_name(session: int) -> str:
+    """The name of session ``session``'s path file."""
+    return f"path{session}_meters.txt"
+
+
+def find_path_files(root: Path) -> dict[int, Path]:
+    """The path files directly in ``root``, keyed and sorted by session number."""
+    found: dict[int, Path] = {}
+    for candidate in sorted(root.glob("path*_meters.txt")):
+        match = PATH_FILE.fullmatch(candidate.name)
+        if match is None or not candidate.is_file():
+            continue
+        session = int(match.group(1))
+        if session in found:
+            raise DatasetError(
+                f"{candidate}: session {session} has two path files, "
+                f"{found[session].name} and {candidate.name}"
+            )
+        found[session] = candidate
+    return dict(sorted(found.items()))
+
+
+def select_sessions(
+    root: Path, path_files: dict[int, Path], sessions: Collection[int] | None
+) -> dict[int, Path]:
+    """The path files of ``sessions`` (all for ``None``); an unknown session is an error."""
+    if sessions is None:
+        return path_files
+    missing = sorted(set(sessions) - path_files.keys())
+    if missing:
+        raise DatasetError(
+            f"{root}: no session {', '.join(map(str, missing))}; the dataset has sessions "
+            f"{', '.join(map(str, path_files))}"
+        )
+    return {number: file for number, file in path_files.items() if number in sessions}
+
+
+def read_path_file(path: Path) -> list[PathEntry]:
+    """Parse a path file, dropping pairs whose pose line contains ``*``.
+
+    Raises :class:`DatasetError` for an unreadable file, an odd number of lines, an empty image
+    path, a pose that is not nine finite numbers, a non-rigid pose, or no kept pair at all (an
+    empty session cannot start a trajectory, so the layout does not allow it).
+    """
+    lines = _read_text(path).splitlines()
+    while lines and not lines[-1].strip():
+        lines.pop()
+    if len(lines) % 2:
+        raise DatasetError(
+            f"{path}:{len(lines)}: odd number of lines ({len(lines)}); the file must hold pairs "
+            "of an image path line and a pose line, and this image path has no pose line"
+        )
+    entries: list[PathEntry] = []
+    for image_line in range(1, len(lines), 2):
+        image, pose_text = lines[image_line - 1].strip(), lines[image_line]
+        if "*" in pose_text:
+            continue
+        if not image:
+            raise DatasetError(f"{path}:{image_line}: empty image path")
+        entries.append(PathEntry(image, parse_pose(path, image_line + 1, pose_text), image_line))
+    if not entries:
+        dropped = f" ({len(lines) // 2} pairs, all marked with '*')" if lines else ""
+        raise DatasetError(f"{path}: the session has no frames{dropped}")
+    return entries
+
+
+def parse_pose(path: Path, line: int, text: str) -> Pose:
+    """Parse one pose line: a row-major homogeneous 3x3 SE(2) matrix -> ``(x, y, theta)``."""
+    m = _parse_numbers(path, line, text, 9, "pose values (a row-major 3x3 SE(2) matrix)")
+    matrix = m.reshape(3, 3)
+    problem = rigid_problem(matrix)
+    if problem is not None:
+        raise DatasetError(f"{path}:{line}: not a rigid SE(2) pose: {problem}")
+    return (float(matrix[0, 2]), float(matrix[1, 2]), math.atan2(matrix[1, 0], matrix[0, 0]))
+
+
+def format_pose(pose: Pose) -> str:
+    """The pose line of ``(x, y, theta)``, every value printed to round-trip exactly."""
+    x, y, theta = pose
+    c, s = math.cos(theta), math.sin(theta)
+    return " ".join(repr(float(v)) for v in (c, -s, x, s, c, y, 0.0, 0.0, 1.0))
+
+
+def rigid_problem(matrix: NDArray[np.float64]) -> str | None:
+    """Why a homogeneous 3x3 or 4x4 matrix is not a rigid transform, or ``None`` if it is."""
+    n = matrix.shape[0] - 1
+    rotation = matrix[:n, :n]
+    last_row = np.zeros(n + 1)
+    last_row[n] = 1.0
+    if np.abs(matrix[n] - last_row).max() > RIGID_TOLERANCE:
+        expected = " ".join(["0"] * n + ["1"])
+        return f"the last row is {_row(matrix[n])}, expected {expected}"
+    error = np.abs(rotation.T @ rotation - np.eye(n)).max()
+    if error > RIGID_TOLERANCE:
+        return f"the rotation block is not orthonormal (|RᵀR - I| = {error:.2g})"
+    if np.linalg.det(rotation) < 0:
+        return "the rotation block is a reflection (determinant -1)"
+    return None
+
+
+def read_matrix(path: Path, shape: tuple[int, int]) -> NDArray[np.float64]:
+    """Read a whitespace-separated matrix of ``shape`` from a text file (blank lines ignored)."""
+    if not path.is_file():
+        raise DatasetError(f"{path}: missing camera file")
+    rows, columns = shape
+    numbered = [
+        (number, text)
+        for number, text in enumerate(_read_text(path).splitlines(), 1)
+        if text.strip()
+    ]
+    if len(numbered) != rows:
+        where = f"{path}:{numbered[min(rows, len(numbered) - 1)][0]}" if numbered else str(path)
+        raise DatasetError(f"{where}: expected a {rows}x{columns} matrix, got {len(numbered)} rows")
+    values = [_parse_numbers(path, line, text, columns, "values") for line, text in numbered]
+    return np.stack(values)
+
+
+def format_matrix(matrix: NDArray[np.float64]) -> str:
+    """A matrix as text: one row per line, space-separated values that round-trip exactly."""
+    return "".join(" ".join(repr(float(v)) for v in row) + "\n" for row in matrix)
+
+
+def _parse_numbers(path: Path, line: int, text: str, count: int, what: str) -> NDArray[np.float64]:
+    fields = text.split()
+    if len(fields) != count:
+        raise DatasetError(f"{path}:{line}: expected {count} {what}, got {len(fields)}")
+    values = []
+    for field in fields:
+        try:
+            value = float(field)
+        except ValueError:
+            raise DatasetError(f"{path}:{line}: non-numeric value {field!r}") from None
+        if not math.isfinite(value):
+            raise DatasetError(f"{path}:{line}: non-finite value {field!r}")
+        values.append(value)
+    return np.array(values)
+
+
+def _read_text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as error:
+        raise DatasetError(f"{path}: not a UTF-8 text file ({error.reason})") from None
+    except OSError as error:
+        raise DatasetError(f"{path}: cannot read ({error.strerror or error})") from None
+
+
+def _row(values: NDArray[np.float64]) -> str:
+    return " ".join(f"{v:g}" for v in values)
