@@ -1,0 +1,65 @@
+"""``gtslam synth OUT``: render a synthetic multi-session dataset in the authors' layout."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+log = logging.getLogger(__name__)
+
+#: The presets of :data:`gtslam.synthetic.PRESET_NAMES` and the floor styles of
+#: :data:`gtslam.synthetic.floor.FLOOR_STYLES`, listed here so that building the parser does not
+#: import OpenCV (a test checks that they agree).
+PRESET_CHOICES = ("tiny", "small", "paper")
+FLOOR_CHOICES = ("carpet", "gravel", "grass")
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register the ``synth`` subcommand."""
+    parser = subparsers.add_parser(
+        "synth",
+        help="render a synthetic multi-session dataset",
+        description=(
+            "Render a synthetic multi-session ground-texture dataset into OUT in the authors' "
+            "layout: a procedural carpet floor that gains tape between sessions, robot paths "
+            "that revisit it, and the downward camera's images with ground-truth poses. "
+            "Presets: tiny (320x180, 3 x 12 frames, for tests), small (1266x711, 3 x 40 "
+            "frames), paper (1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
+        ),
+    )
+    parser.add_argument("out", metavar="OUT", help="directory to write")
+    parser.add_argument(
+        "--preset", choices=PRESET_CHOICES, default="small", help="dataset size (default: small)"
+    )
+    parser.add_argument(
+        "--seed", type=int, default=0, help="random seed; equal seeds give equal bytes (default: 0)"
+    )
+    parser.add_argument(
+        "--floor",
+        choices=FLOOR_CHOICES,
+        help="floor: the procedural carpet (the presets' default) or a photo quilted from "
+        "scikit-image's CC0 gravel or grass (repetitive: a hard case for place recognition)",
+    )
+    parser.add_argument("--overwrite", action="store_true", help="replace a dataset already in OUT")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Render the dataset and print its summary."""
+    from gtslam.synthetic import generate_dataset
+
+    try:
+        dataset = generate_dataset(
+            args.out,
+            preset=args.preset,
+            seed=args.seed,
+            overwrite=args.overwrite,
+            progress=not args.no_progress,
+            floor=args.floor,
+        )
+    except FileExistsError:
+        log.error("%s is not empty; pass --overwrite to replace the dataset in it", args.out)
+        return 1
+    print(dataset.summary())
+    return 0

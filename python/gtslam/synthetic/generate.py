@@ -1,0 +1,143 @@
+"""Render a synthetic multi-session dataset in the authors' layout."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import replace
+from os import PathLike
+
+import numpy as np
+from numpy.typing import NDArray
+from tqdm import tqdm
+
+from gtslam.dataset import Dataset
+from gtslam.synthetic.changes import Change, apply_change, plan_changes
+from gtslam.synthetic.floor import Floor, floor_bounds, make_floor
+from gtslam.synthetic.glare import CeilingMap
+from gtslam.synthetic.presets import PRESETS, Preset
+from gtslam.synthetic.render import Renderer
+from gtslam.synthetic.trajectory import plan_sessions
+
+Frames = Iterator[tuple[NDArray[np.uint8], tuple[float, float, float]]]
+
+
+class Scene:
+    """A preset realised for a seed: the floor, every session's path and floor changes.
+
+    Every random choice comes from ``numpy.random.SeedSequence(seed)``, spawned into
+    independent streams for the floor, the paths, the changes, each frame's sensor noise and
+    the dust on the lens, so the same preset and seed give the same bytes. The floor is
+    generated on first use. Sessions must be rendered in order (each one's changes are painted
+    onto the floor in place).
+    """
+
+    def __init__(self, preset: Preset, seed: int) -> None:
+        self.preset = preset
+        self.camera = preset.rig.camera()
+        streams = np.random.SeedSequence(seed).spawn(5)
+        floor_seed, path_seed, change_seed, frame_seed, lens_seed = streams
+        self._floor_seed = floor_seed
+        self._frame_seeds = [
+            s.spawn(n)
+            for s, n in zip(frame_seed.spawn(len(preset.frames)), preset.frames, strict=True)
+        ]
+        self.bounds_m = floor_bounds(*preset.floor_m, preset.texel_m)
+        sessions = len(preset.frames)
+        self.paths = plan_sessions(
+            self.camera,
+            self.bounds_m,
+            preset.frames,
+            [np.random.default_rng(s) for s in path_seed.spawn(sessions)],
+            preset.path,
+        )
+        self.changes: list[Change] = plan_changes(
+            self.bounds_m,
+            preset.coverage,
+            [np.random.default_rng(s) for s in change_seed.spawn(sessions)],
+            preset.tape,
+        )
+        ceiling = (
+            None
+            if preset.ceiling is None
+            else CeilingMap(preset.ceiling, self.camera, self.bounds_m)
+        )
+        self.renderer = Renderer(
+            self.camera,
+            preset.texel_m,
+            preset.photometry,
+            ceiling,
+            lens_rng=np.random.default_rng(lens_seed),
+        )
+        self._floor: Floor | None = None
+        self._changed = 0  # sessions whose changes are painted
+
+    def floor(self, session: int) -> Floor:
+        """The floor as it is in ``session`` (painting any changes up to it, in place)."""
+        if session < self._changed - 1:
+            raise RuntimeError(f"session {session} requested after session {self._changed - 1}")
+        if self._floor is None:
+            self._floor = make_floor(
+                *self.preset.floor_m,
+                self.preset.texel_m,
+                np.random.default_rng(self._floor_seed),
+                self.preset.floor_style,
+            )
+        while self._changed <= session:
+            apply_change(self._floor, self.changes[self._changed])
+            self._changed += 1
+        return self._floor
+
+    def frames(self, session: int, bar: tqdm | None = None) -> Frames:
+        """Render ``session``'s images one at a time with their poses ``(x, y, theta)``."""
+        floor = self.floor(session)
+        for pose_array, seed in zip(self.paths[session], self._frame_seeds[session], strict=True):
+            pose = (float(pose_array[0]), float(pose_array[1]), float(pose_array[2]))
+            yield self.renderer.render(floor, pose, np.random.default_rng(seed)), pose
+            if bar is not None:
+                bar.update()
+
+
+def generate_dataset(
+    dest: str | PathLike[str],
+    preset: str = "small",
+    seed: int = 0,
+    overwrite: bool = False,
+    progress: bool = True,
+    floor: str | None = None,
+) -> Dataset:
+    """Render the synthetic multi-session dataset ``preset`` into directory ``dest``.
+
+    Parameters
+    ----------
+    dest
+        The directory to write (the authors' layout, PNG images); see :meth:`Dataset.write`.
+    preset
+        ``"tiny"`` (320x180 images, 3 sessions of 12 frames: for unit tests), ``"small"``
+        (1266x711, 3 sessions of 40 frames) or ``"paper"`` (1266x711, 5 sessions of 225-249
+        frames on a 5.04 m x 4.06 m floor at 0.7 mm per texel), see :data:`PRESETS`.
+    seed
+        Seeds every random choice; the same preset and seed give the same bytes.
+    overwrite
+        Replace a dataset already in ``dest``.
+    progress
+        Show a progress bar over frames.
+    floor
+        Replace the preset's floor style (``"carpet"``, or a quilted photo: ``"gravel"``,
+        ``"grass"``; see :func:`~gtslam.synthetic.floor.make_floor`).
+
+    Returns
+    -------
+    Dataset
+        The written dataset, opened.
+    """
+    if preset not in PRESETS:
+        raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+    chosen = PRESETS[preset]
+    if floor is not None:
+        chosen = replace(chosen, floor_style=floor)
+    scene = Scene(chosen, seed)
+    with tqdm(
+        total=sum(scene.preset.frames), disable=not progress, unit="frame", desc=f"synth {preset}"
+    ) as bar:
+        sessions = ((k, scene.frames(k, bar)) for k in range(len(scene.preset.frames)))
+        return Dataset.write(dest, scene.camera, sessions, overwrite=overwrite)

@@ -1,0 +1,83 @@
+"""Named dataset presets: ``tiny`` for unit tests, ``small`` for end-to-end runs, ``paper``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from gtslam.synthetic.changes import TapeStyle
+from gtslam.synthetic.floor import FLOOR_STYLES
+from gtslam.synthetic.glare import Ceiling
+from gtslam.synthetic.render import Photometry
+from gtslam.synthetic.rig import Rig
+from gtslam.synthetic.trajectory import PathStyle
+
+
+@dataclass(frozen=True, slots=True)
+class Preset:
+    """Everything that defines a synthetic dataset except the seed.
+
+    ``floor_m`` is the floor's ``(width, height)`` and ``texel_m`` its texel size; ``frames``
+    the frame count of each session and ``coverage`` the fraction of the floor covered by tape
+    in each session; ``floor_style`` one of :data:`~gtslam.synthetic.floor.FLOOR_STYLES`;
+    ``ceiling`` the lights glossy tape reflects (``None``: no glare).
+    """
+
+    rig: Rig
+    floor_m: tuple[float, float]
+    texel_m: float
+    frames: tuple[int, ...]
+    coverage: tuple[float, ...]
+    floor_style: str = "carpet"
+    path: PathStyle = field(default_factory=PathStyle)
+    tape: TapeStyle = field(default_factory=TapeStyle)
+    photometry: Photometry = field(default_factory=Photometry)
+    ceiling: Ceiling | None = field(default_factory=Ceiling)
+
+    def __post_init__(self) -> None:
+        if len(self.frames) != len(self.coverage) or not self.frames:
+            raise ValueError("frames and coverage need one entry per session")
+        if self.floor_style not in FLOOR_STYLES:
+            raise ValueError(
+                f"unknown floor style {self.floor_style!r}; choose one of {', '.join(FLOOR_STYLES)}"
+            )
+
+
+#: The paper's camera (method.md §1.1, paper §IV-A): an Intel RealSense D435i, rectified to
+#: 1266x711 (about 69° x 42° field of view), 0.72 m above the floor, mounted a little ahead of
+#: the robot's origin with a slight tilt. Its ground pixel is about 0.78 mm.
+PAPER_RIG = Rig(
+    width=1266,
+    height=711,
+    focal_px=(918.6, 919.9),
+    principal_offset_px=(1.3, -1.9),
+    height_m=0.72,
+    forward_m=0.095,
+    left_m=-0.012,
+    pitch_deg=1.4,
+    roll_deg=0.8,
+    yaw_deg=0.6,
+)
+
+#: The paper's camera scaled to 320x180 pixels (the same field of view), for fast tests.
+TINY_RIG = Rig(
+    width=320,
+    height=180,
+    focal_px=(232.2, 232.5),
+    principal_offset_px=(0.3, -0.5),
+    height_m=0.72,
+    forward_m=0.095,
+    left_m=-0.012,
+    pitch_deg=1.4,
+    roll_deg=0.8,
+    yaw_deg=0.6,
+)
+
+PRESETS = {
+    "tiny": Preset(TINY_RIG, (2.8, 2.4), 0.002, (12, 12, 12), (0.0, 0.4, 0.75)),
+    "small": Preset(PAPER_RIG, (3.6, 3.0), 0.0007, (40, 40, 40), (0.0, 0.4, 0.75)),
+    "paper": Preset(
+        PAPER_RIG, (5.04, 4.06), 0.0007, (236, 249, 225, 241, 230), (0.0, 0.2, 0.4, 0.6, 0.8)
+    ),
+}
+#: The preset names, smallest first.
+PRESET_NAMES = tuple(PRESETS)
