@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 # artefacts with `cargo test`; `make release` builds the optimised wheel.
 export MATURIN_PEP517_ARGS ?= --profile dev
 
-.PHONY: venv install lint rust-test py-test test bench wheel clean
+.PHONY: venv install lint rust-test py-test test demo bench wheel wheel-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -34,6 +34,10 @@ py-test: install
 
 test: lint rust-test py-test
 
+demo: venv
+	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e .
+	$(BIN)/gtslam synth demo-data --preset small --seed 0 --overwrite
+
 bench: venv
 	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test]'
 	cargo bench --workspace
@@ -41,6 +45,9 @@ bench: venv
 
 wheel: venv
 	$(BIN)/maturin build --release --out dist
+
+wheel-check:
+	scripts/check_wheel.sh
 
 clean:
 	cargo clean
