@@ -1,5 +1,5 @@
 # Hand-written stubs of the Rust extension; checked by `python -m mypy.stubtest gtslam._core`.
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from typing import Literal, final
 
 import numpy as np
@@ -22,6 +22,7 @@ def kld_score(
     skip_empty: bool = True,
 ) -> float: ...
 def jih_score(image_a: NDArray[np.uint8], image_b: NDArray[np.uint8], bins: int = 256) -> float: ...
+
 @final
 class HistogramAccumulator:
     def __init__(self) -> None: ...
@@ -34,6 +35,7 @@ class HistogramAccumulator:
     def channels(self) -> int | None: ...
     @property
     def images(self) -> int: ...
+    def __repr__(self) -> str: ...
 
 # --- geometry ------------------------------------------------------------------------------
 def ground_points(
@@ -83,3 +85,72 @@ def estimate_transform(
     max_iterations: int = 100,
     tolerance: float = 1e-10,
 ) -> RobustEstimate: ...
+
+# --- place ---------------------------------------------------------------------------------
+class FormatError(GtslamError): ...
+
+@final
+class Vocabulary:
+    @staticmethod
+    def train(
+        descriptor_arrays: Iterable[NDArray[np.uint8]], k: int = 9, levels: int = 5, seed: int = 0
+    ) -> Vocabulary: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> Vocabulary: ...
+    @staticmethod
+    def from_dbow2_yaml(text: str) -> Vocabulary: ...
+    def to_bytes(self) -> bytes: ...
+    @property
+    def k(self) -> int: ...
+    @property
+    def levels(self) -> int: ...
+    @property
+    def words(self) -> int: ...
+    def transform(
+        self, descriptors: NDArray[np.uint8]
+    ) -> tuple[NDArray[np.uint32], NDArray[np.float64]]: ...
+    @staticmethod
+    def score(
+        words_a: NDArray[np.uint32],
+        weights_a: NDArray[np.float64],
+        words_b: NDArray[np.uint32],
+        weights_b: NDArray[np.float64],
+    ) -> float: ...
+    def tree(
+        self,
+    ) -> tuple[
+        NDArray[np.uint32],
+        NDArray[np.uint32],
+        NDArray[np.float64],
+        NDArray[np.uint8],
+        NDArray[np.uint32],
+        NDArray[np.uint32],
+    ]: ...
+    def __eq__(self, value: object, /) -> bool: ...
+
+@final
+class PlaceDatabase:
+    def __new__(cls, vocabulary: Vocabulary) -> PlaceDatabase: ...
+    def add(self, descriptors: NDArray[np.uint8]) -> int: ...
+    def add_bow(self, words: NDArray[np.uint32], weights: NDArray[np.float64]) -> int: ...
+    def query(
+        self,
+        descriptors: NDArray[np.uint8],
+        top_k: int | None = 10,
+        min_score: float = 0.0,
+        exclude_last: int = 0,
+    ) -> list[tuple[int, float]]: ...
+    def query_bow(
+        self,
+        words: NDArray[np.uint32],
+        weights: NDArray[np.float64],
+        top_k: int | None = 10,
+        min_score: float = 0.0,
+        exclude_last: int = 0,
+    ) -> list[tuple[int, float]]: ...
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> PlaceDatabase: ...
+    @property
+    def vocabulary(self) -> Vocabulary: ...
+    def __len__(self) -> int: ...

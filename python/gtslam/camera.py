@@ -34,9 +34,7 @@ class Camera:
         K = as_float64(self.K, "K").copy()
         T_RC = as_float64(self.T_RC, "T_RC").copy()
         if K.shape != (3, 3) or T_RC.shape != (4, 4):
-            raise ValueError(
-                f"K must be 3x3 and T_RC 4x4, got shapes {K.shape} and {T_RC.shape}"
-            )
+            raise ValueError(f"K must be 3x3 and T_RC 4x4, got shapes {K.shape} and {T_RC.shape}")
         if not (np.isfinite(K).all() and np.isfinite(T_RC).all()):
             raise ValueError("K and T_RC must be finite")
         if int(self.width) != self.width or int(self.height) != self.height:

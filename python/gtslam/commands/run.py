@@ -1,0 +1,147 @@
+"""``gtslam run DATASET --method M --out DIR``: run one SLAM method over every session.
+
+Feeds the sessions as the paper's driver does (method.md §6.1): a ground-truth prior on each
+session's first frame, and a snapshot of each session's estimates when it ends. Writes
+``poses.csv`` (the snapshots), ``poses_final.csv`` (after the last session), ``poses_s{K}.tum``
+per session, ``loops.csv``, ``times.csv`` and ``config.toml`` to DIR.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from gtslam.config import Config
+    from gtslam.dataset import Dataset
+    from gtslam.place import Vocabulary
+
+log = logging.getLogger(__name__)
+
+#: :data:`gtslam.config.METHODS` and the profiles, listed here so that building the parser
+#: imports nothing heavy (a test checks that they agree).
+METHOD_CHOICES = (
+    "odometry",
+    "original-single",
+    "original-many",
+    "kld",
+    "kld-gray",
+    "overlap",
+    "jih",
+    "kld-overlap",
+)
+PROFILE_CHOICES = ("default", "paper")
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register the ``run`` subcommand."""
+    parser = subparsers.add_parser(
+        "run",
+        help="run one SLAM method over a dataset's sessions",
+        description=(
+            "Run a SLAM method over every session of DATASET with a ground-truth prior on each "
+            "session's first frame, and write the estimates, loop-closure candidates, timings "
+            "and configuration to OUT. Precedence: explicit flags > --config > --profile."
+        ),
+    )
+    parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
+    parser.add_argument("--method", choices=METHOD_CHOICES, help="the method (or from --config)")
+    parser.add_argument(
+        "--profile", choices=PROFILE_CHOICES, help="parameter profile (default: default)"
+    )
+    parser.add_argument("--backend", choices=("isam2", "batch"), help="override the back end")
+    parser.add_argument("--config", metavar="FILE", help="TOML file over the profile's values")
+    parser.add_argument(
+        "--vocabulary",
+        metavar="FILE",
+        help="bag-of-words vocabulary (default: the dataset's vocabulary.bow; without one, a "
+        "vocabulary is trained from the first session's images before the run)",
+    )
+    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the method and write its outputs."""
+    from pathlib import Path
+
+    from gtslam.dataset import Dataset
+    from gtslam.runner import run_dataset, write_outputs
+
+    config = resolve_config(args)
+    if config is None:
+        return 2
+    dataset = Dataset.open(args.dataset)
+    vocabulary = _vocabulary(args, dataset, config)
+    result = run_dataset(dataset, config, vocabulary, progress=not args.no_progress)
+    out = Path(args.out)
+    write_outputs(out, result)
+    log.info("wrote %s run of %s to %s", config.method, dataset.root, out)
+    return 0
+
+
+def resolve_config(args: argparse.Namespace) -> Config | None:
+    """The configuration from the profile, ``--config`` and the explicit flags (``None`` and a
+    logged error when no method is given)."""
+    from dataclasses import replace
+
+    from gtslam.config import Config
+
+    method = args.method
+    if args.config is not None:
+        base = None if args.profile is None else Config.for_profile(args.profile, method or "kld")
+        config = Config.from_toml(args.config, base=base)
+        if method is None and "method" not in _top_keys(args.config):
+            log.error("no method: pass --method or set method in %s", args.config)
+            return None
+    elif method is None:
+        log.error("no method: pass --method")
+        return None
+    else:
+        config = Config.for_profile(args.profile or "default", method)
+    if method is not None:
+        config = replace(config, method=method)
+    if args.backend is not None:
+        config = config.with_solver(args.backend)
+    return config
+
+
+def _top_keys(path: str) -> set[str]:
+    import tomllib
+    from pathlib import Path
+
+    return set(tomllib.loads(Path(path).read_text(encoding="utf-8")))
+
+
+def _vocabulary(args: argparse.Namespace, dataset: Dataset, config: Config) -> Vocabulary | None:
+    """The vocabulary of the run: ``--vocabulary``, the dataset's, or one trained now."""
+    from tqdm import tqdm
+
+    from gtslam.features import extract_features
+    from gtslam.place import Vocabulary
+
+    if config.method == "odometry":
+        return None
+    if args.vocabulary is not None:
+        return Vocabulary.load(args.vocabulary)
+    if dataset.vocabulary_path is not None:
+        return Vocabulary.load(dataset.vocabulary_path)
+    first = dataset.sessions[0]
+    log.info(
+        "%s has no vocabulary.bow: training one (k=%d, L=%d) from session %d's %d images",
+        dataset.root,
+        config.vocabulary.k,
+        config.vocabulary.levels,
+        first.session,
+        len(first),
+    )
+    descriptors = [
+        extract_features(
+            frame.image(), dataset.camera, config.orb, config.ground.projection
+        ).descriptors
+        for frame in tqdm(first, desc="vocabulary", unit="image", disable=args.no_progress)
+    ]
+    settings = config.vocabulary
+    return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)

@@ -1,0 +1,446 @@
+"""SLAM configuration: frozen dataclasses, one per section, the paper and default profiles, TOML.
+
+:meth:`Config.paper` reproduces the authors' behaviour with the paper's parameters
+(method.md §9); :meth:`Config.default` is the same method with the flaws of method.md §8.1
+fixed. Every value carries its unit in its name (``_m``, ``_rad``, ``_frames``). A TOML file
+(:meth:`Config.from_toml`) holds the top-level keys ``method`` and ``profile`` and one table per
+section (``[orb]``, ``[ground]``, ``[matcher]``, ``[estimator]``, ``[loop]``, ``[texture]``,
+``[backend]``, ``[session]``, ``[vocabulary]``) with any subset of that section's fields; an
+optional value (``None`` in Python) is written ``"none"``. Override single values with
+:func:`dataclasses.replace`, e.g. ``replace(config, loop=replace(config.loop, window_frames=10))``.
+
+Default-profile choices (each differs from the paper profile; measured on the synthetic
+``small`` preset, seed 0, where stated):
+
+* ``ground.projection = "exact"``: ray-plane intersection instead of depth = camera height,
+  exact for the tilted camera of the synthetic rig and the real one (method.md §2, §8.1 item 10).
+* ``estimator``: RANSAC start (5 mm) and Cauchy IRLS with ``sigma_m = 0.005``: the paper's
+  identity start and sigma = 1 m follow false matches (method.md §8.1 item 4, issue 2's
+  measurement: a 5 mm RANSAC recovered 8 of 8 pairs where Kabsch+IRLS failed on 3).
+* ``loop.max_log10_lambda = -3.5``: Σ scales with sigma², so the paper's 1.1 gate at
+  sigma = 1 m corresponds to ``1.1 + 2 log10(0.005) = -3.5`` at sigma = 5 mm.
+* ``loop.max_candidates = 5``: bounds the verification cost per frame (method.md §8.3); the
+  best-scoring candidates are verified first, so true revisits are rarely cut.
+* ``loop.loop_kernel = "cauchy"`` (c = 1): a false loop that passes the gates is down-weighted
+  instead of corrupting the map (method.md §8.1 item 6; ecosystem.md §1: Cauchy was the best
+  single kernel against gross outliers).
+* ``texture.jih_bins = 256``: the paper's prose (the code's 10 bins can only inflate Σ 1-2x).
+* ``backend``: iSAM2 (relinearise threshold 0.01, every update) instead of batch LM after every
+  frame: same optimum, cost flat in map size (ecosystem.md §1 benchmark).
+* ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
+  two sessions (method.md §8.1 item 1).
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from os import PathLike
+from pathlib import Path
+from typing import Any, Literal, Self, get_args
+
+from gtslam.errors import ConfigError
+from gtslam.features import OrbConfig
+
+__all__ = [
+    "METHODS",
+    "PROFILES",
+    "BackendConfig",
+    "Config",
+    "EstimatorConfig",
+    "GroundConfig",
+    "LoopConfig",
+    "MatcherConfig",
+    "SessionConfig",
+    "TextureConfig",
+    "VocabularyConfig",
+]
+
+Method = Literal[
+    "odometry",
+    "original-single",
+    "original-many",
+    "kld",
+    "kld-gray",
+    "overlap",
+    "jih",
+    "kld-overlap",
+]
+Profile = Literal["paper", "default"]
+#: The method names (method.md, method-name table).
+METHODS: tuple[str, ...] = get_args(Method)
+#: The profile names.
+PROFILES: tuple[str, ...] = get_args(Profile)
+Kernel = Literal["none", "huber", "cauchy", "geman_mcclure"]
+
+
+def _fail(where: str, message: str, value: object) -> ConfigError:
+    return ConfigError(f"{where} {message}, got {value!r}")
+
+
+def _number(where: str, value: object, low: float | None = None, strict: bool = True) -> None:
+    """``value`` must be a finite real (> low if strict, else >= low)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(where, "must be a number", value)
+    if not math.isfinite(value):
+        raise _fail(where, "must be finite", value)
+    if low is not None and (value <= low if strict else value < low):
+        raise _fail(where, f"must be {'>' if strict else '>='} {low}", value)
+
+
+def _integer(where: str, value: object, low: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _fail(where, "must be an integer", value)
+    if value < low:
+        raise _fail(where, f"must be >= {low}", value)
+
+
+def _choice(where: str, value: object, choices: tuple[Any, ...]) -> None:
+    if value not in choices:
+        raise _fail(where, f"must be one of {', '.join(map(str, choices))}", value)
+
+
+def _flag(where: str, value: object) -> None:
+    if not isinstance(value, bool):
+        raise _fail(where, "must be true or false", value)
+
+
+@dataclass(frozen=True, slots=True)
+class GroundConfig:
+    """Projection of keypoints to the floor: ``"exact"`` ray-plane intersection or the
+    authors' ``"paper"`` depth = camera-height approximation (method.md §2)."""
+
+    projection: Literal["exact", "paper"] = "exact"
+
+    def __post_init__(self) -> None:
+        _choice("ground.projection", self.projection, ("exact", "paper"))
+
+
+@dataclass(frozen=True, slots=True)
+class MatcherConfig:
+    """Descriptor matching (method.md §3): Lowe ratio (``d1 < ratio * d2``) and the matcher."""
+
+    ratio: float = 0.5
+    method: Literal["bruteforce", "flann"] = "bruteforce"
+
+    def __post_init__(self) -> None:
+        _number("matcher.ratio", self.ratio, 0.0, strict=False)
+        if self.ratio > 1.0:
+            raise _fail("matcher.ratio", "must be <= 1", self.ratio)
+        _choice("matcher.method", self.method, ("bruteforce", "flann"))
+
+
+@dataclass(frozen=True, slots=True)
+class EstimatorConfig:
+    """Robust SE(2) estimation (method.md §4; :func:`gtslam.estimate_transform`).
+
+    ``loss`` and its constant ``c``, the isotropic point noise ``sigma_m`` [m], the IRLS
+    start ``init``, the RANSAC inlier threshold ``ransac_threshold_m`` [m] and the IRLS
+    iteration cap ``max_iterations``.
+    """
+
+    loss: Literal["huber", "cauchy", "geman_mcclure", "none"] = "cauchy"
+    c: float = 1.0
+    sigma_m: float = 0.005
+    init: Literal["ransac", "kabsch", "identity"] = "ransac"
+    ransac_threshold_m: float = 0.005
+    max_iterations: int = 100
+
+    def __post_init__(self) -> None:
+        _choice("estimator.loss", self.loss, ("huber", "cauchy", "geman_mcclure", "none"))
+        _number("estimator.c", self.c, 0.0)
+        _number("estimator.sigma_m", self.sigma_m, 0.0)
+        _choice("estimator.init", self.init, ("ransac", "kabsch", "identity"))
+        _number("estimator.ransac_threshold_m", self.ransac_threshold_m, 0.0)
+        _integer("estimator.max_iterations", self.max_iterations, 1)
+
+
+@dataclass(frozen=True, slots=True)
+class LoopConfig:
+    """Loop-closure candidates and gates (method.md §6.1).
+
+    A candidate must be at least ``window_frames`` frames older (global index), score at least
+    ``bow_min_score`` in the bag-of-words database, give at least ``min_matches`` matches and
+    an estimate whose (scaled) covariance has ``log10(λmax) <= max_log10_lambda``. At most
+    ``max_candidates`` candidates are verified per frame (``None``: all, as the authors do).
+    ``loop_kernel`` with constant ``loop_kernel_c`` wraps loop factors (``"none"``: Gaussian).
+    """
+
+    window_frames: int = 30
+    bow_min_score: float = 0.1
+    min_matches: int = 4
+    max_log10_lambda: float = -3.5
+    max_candidates: int | None = 5
+    loop_kernel: Kernel = "cauchy"
+    loop_kernel_c: float = 1.0
+
+    def __post_init__(self) -> None:
+        _integer("loop.window_frames", self.window_frames, 1)
+        _number("loop.bow_min_score", self.bow_min_score, 0.0, strict=False)
+        _integer("loop.min_matches", self.min_matches, 2)
+        _number("loop.max_log10_lambda", self.max_log10_lambda)
+        if self.max_candidates is not None:
+            _integer("loop.max_candidates", self.max_candidates, 1)
+        _choice("loop.loop_kernel", self.loop_kernel, ("none", "huber", "cauchy", "geman_mcclure"))
+        _number("loop.loop_kernel_c", self.loop_kernel_c, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class TextureConfig:
+    """Texture scores: the KLD epsilon ``kld_eps`` and whether empty bins are skipped
+    (``kld_skip_empty``, the authors' code), and the JIH bins per axis ``jih_bins``."""
+
+    kld_eps: float = 1e-20
+    kld_skip_empty: bool = True
+    jih_bins: int = 256
+
+    def __post_init__(self) -> None:
+        _number("texture.kld_eps", self.kld_eps, 0.0)
+        _flag("texture.kld_skip_empty", self.kld_skip_empty)
+        _integer("texture.jih_bins", self.jih_bins, 1)
+        if self.jih_bins != 10 and 256 % self.jih_bins:
+            raise _fail("texture.jih_bins", "must divide 256 or be 10", self.jih_bins)
+
+
+@dataclass(frozen=True, slots=True)
+class BackendConfig:
+    """The pose-graph optimiser (:mod:`gtslam.graph`).
+
+    ``solver``: ``"isam2"`` (incremental) or ``"batch"`` (Levenberg-Marquardt over the whole
+    graph after every frame, warm-started; the authors'). iSAM2: relinearisation threshold and
+    skip, and ``isam2_extra_updates`` empty updates after each update that adds loop factors.
+    LM: iteration cap, relative and absolute error tolerances and initial lambda (GTSAM's
+    defaults in the paper profile).
+    """
+
+    solver: Literal["isam2", "batch"] = "isam2"
+    isam2_relinearize_threshold: float = 0.01
+    isam2_relinearize_skip: int = 1
+    isam2_extra_updates: int = 1
+    lm_max_iterations: int = 100
+    lm_relative_error_tol: float = 1e-5
+    lm_absolute_error_tol: float = 1e-5
+    lm_lambda_initial: float = 1e-5
+
+    def __post_init__(self) -> None:
+        _choice("backend.solver", self.solver, ("isam2", "batch"))
+        _number("backend.isam2_relinearize_threshold", self.isam2_relinearize_threshold, 0.0)
+        _integer("backend.isam2_relinearize_skip", self.isam2_relinearize_skip, 1)
+        _integer("backend.isam2_extra_updates", self.isam2_extra_updates, 0)
+        _integer("backend.lm_max_iterations", self.lm_max_iterations, 1)
+        _number("backend.lm_relative_error_tol", self.lm_relative_error_tol, 0.0)
+        _number("backend.lm_absolute_error_tol", self.lm_absolute_error_tol, 0.0)
+        _number("backend.lm_lambda_initial", self.lm_lambda_initial, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
+class SessionConfig:
+    """Session handling (method.md §6.1, §6.3, §8.1).
+
+    ``prior_variance`` of the isotropic prior on a frame given a pose (m² and rad²);
+    ``weak_prior_sigmas`` (x [m], y [m], theta [rad]) of the prior that anchors a session whose
+    first frame has no pose at the origin until a loop ties it to the map;
+    ``odometry_fallback_variance`` of the isotropic covariance used when odometry fails
+    (the previous transform is reused); ``cross_session_odometry``: add the authors' odometry
+    factor from the last frame of the previous session to the first of the next.
+    """
+
+    prior_variance: float = 1e-5
+    weak_prior_sigmas: tuple[float, float, float] = (100.0, 100.0, math.pi)
+    odometry_fallback_variance: float = 50.0
+    cross_session_odometry: bool = False
+
+    def __post_init__(self) -> None:
+        _number("session.prior_variance", self.prior_variance, 0.0)
+        sigmas = self.weak_prior_sigmas
+        if not isinstance(sigmas, tuple) or len(sigmas) != 3:
+            raise _fail("session.weak_prior_sigmas", "must be three numbers", sigmas)
+        for sigma in sigmas:
+            _number("session.weak_prior_sigmas", sigma, 0.0)
+        _number("session.odometry_fallback_variance", self.odometry_fallback_variance, 0.0)
+        _flag("session.cross_session_odometry", self.cross_session_odometry)
+
+
+@dataclass(frozen=True, slots=True)
+class VocabularyConfig:
+    """How :class:`gtslam.Slam` trains a bag-of-words vocabulary when it is given none: from the
+    descriptors of the map's first session, when that session ends (:meth:`Vocabulary.train`
+    with branching ``k``, depth ``levels`` and ``seed``; the authors' vocabulary: 9 and 5)."""
+
+    k: int = 9
+    levels: int = 5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _integer("vocabulary.k", self.k, 2)
+        _integer("vocabulary.levels", self.levels, 1)
+        _integer("vocabulary.seed", self.seed, 0)
+
+
+_SECTIONS: dict[str, type[Any]] = {
+    "orb": OrbConfig,
+    "ground": GroundConfig,
+    "matcher": MatcherConfig,
+    "estimator": EstimatorConfig,
+    "loop": LoopConfig,
+    "texture": TextureConfig,
+    "backend": BackendConfig,
+    "session": SessionConfig,
+    "vocabulary": VocabularyConfig,
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Config:
+    """Everything a :class:`gtslam.Slam` run depends on: the method, the profile the values came
+    from, and one dataclass per section. Build with :meth:`paper`, :meth:`default`,
+    :meth:`for_profile` or :meth:`from_toml`."""
+
+    method: Method = "kld"
+    profile: Profile = "default"
+    orb: OrbConfig = field(default_factory=OrbConfig)
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    matcher: MatcherConfig = field(default_factory=MatcherConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    texture: TextureConfig = field(default_factory=TextureConfig)
+    backend: BackendConfig = field(default_factory=BackendConfig)
+    session: SessionConfig = field(default_factory=SessionConfig)
+    vocabulary: VocabularyConfig = field(default_factory=VocabularyConfig)
+
+    def __post_init__(self) -> None:
+        _choice("method", self.method, METHODS)
+        _choice("profile", self.profile, PROFILES)
+        for name, kind in _SECTIONS.items():
+            if not isinstance(getattr(self, name), kind):
+                raise _fail(name, f"must be a {kind.__name__}", getattr(self, name))
+
+    @classmethod
+    def default(cls, method: str = "kld") -> Config:
+        """The default profile: the method with method.md §8.1's flaws fixed (module docs)."""
+        _choice("method", method, METHODS)
+        return cls(method=method)  # type: ignore[arg-type]
+
+    @classmethod
+    def paper(cls, method: str = "kld") -> Config:
+        """The paper profile: the authors' behaviour and parameters (method.md §6, §9)."""
+        _choice("method", method, METHODS)
+        return cls(
+            method=method,  # type: ignore[arg-type]
+            profile="paper",
+            ground=GroundConfig(projection="paper"),
+            estimator=EstimatorConfig(loss="geman_mcclure", c=0.354, sigma_m=1.0, init="identity"),
+            loop=LoopConfig(max_log10_lambda=1.1, max_candidates=None, loop_kernel="none"),
+            texture=TextureConfig(jih_bins=10),
+            backend=BackendConfig(
+                solver="batch", isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10
+            ),
+            session=SessionConfig(cross_session_odometry=True),
+        )
+
+    @classmethod
+    def for_profile(cls, profile: str, method: str = "kld") -> Config:
+        """:meth:`paper` or :meth:`default` by name."""
+        _choice("profile", profile, PROFILES)
+        return cls.paper(method) if profile == "paper" else cls.default(method)
+
+    @classmethod
+    def from_toml(cls, path: str | PathLike[str], base: Config | None = None) -> Config:
+        """Read a TOML file over ``base``.
+
+        Without ``base`` the file's ``profile`` (default ``"default"``) and ``method`` (default
+        ``"kld"``) choose it. With ``base`` the file's values replace the base's; a ``method``
+        key replaces the base's method, and the base keeps its ``profile`` label.
+
+        Raises
+        ------
+        ConfigError
+            Unreadable TOML, an unknown section or key, or a bad value; the message names the
+            key.
+        OSError
+            The file cannot be read.
+        """
+        try:
+            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+        except tomllib.TOMLDecodeError as error:
+            raise ConfigError(f"{path}: invalid TOML: {error}") from error
+        try:
+            return cls.from_dict(data, base)
+        except ConfigError as error:
+            raise ConfigError(f"{path}: {error}") from error
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any], base: Config | None = None) -> Config:
+        """Like :meth:`from_toml`, from the parsed TOML document."""
+        for key, value in data.items():
+            if key not in ("method", "profile") and key not in _SECTIONS:
+                raise ConfigError(f"unknown key {key!r}")
+            if key in _SECTIONS and not isinstance(value, dict):
+                raise ConfigError(f"{key} must be a table, got {value!r}")
+        if base is None:
+            base = cls.for_profile(data.get("profile", "default"), data.get("method", "kld"))
+        elif "profile" in data:
+            _choice("profile", data["profile"], PROFILES)
+        changes: dict[str, Any] = {}
+        if "method" in data:
+            changes["method"] = data["method"]
+        for name, table in data.items():
+            if name in _SECTIONS:
+                changes[name] = _section(name, getattr(base, name), table)
+        try:
+            return replace(base, **changes)
+        except TypeError as error:  # a field of the wrong type reaches a dataclass check
+            raise ConfigError(str(error)) from error
+
+    def to_toml(self) -> str:
+        """The configuration as TOML text that :meth:`from_toml` reads back equal."""
+        lines = [f"method = {_toml_value(self.method)}", f"profile = {_toml_value(self.profile)}"]
+        for name in _SECTIONS:
+            section = getattr(self, name)
+            lines += ["", f"[{name}]"]
+            lines += [
+                f"{f.name} = {_toml_value(getattr(section, f.name))}" for f in fields(section)
+            ]
+        return "\n".join(lines) + "\n"
+
+    def with_solver(self, solver: str) -> Self:
+        """A copy with ``backend.solver`` replaced."""
+        _choice("backend.solver", solver, ("isam2", "batch"))
+        return replace(self, backend=replace(self.backend, solver=solver))  # type: ignore[arg-type]
+
+
+def _section(name: str, current: Any, table: dict[str, Any]) -> Any:
+    """``current`` with the keys of ``table`` replaced, converted from TOML types."""
+    known = {f.name: f for f in fields(current)}
+    values: dict[str, Any] = {}
+    for key, value in table.items():
+        if key not in known:
+            raise ConfigError(f"unknown key {name}.{key}")
+        if value == "none" and "None" in str(known[key].type):
+            value = None
+        elif isinstance(value, list):
+            value = tuple(value)
+        values[key] = value
+    try:
+        return replace(current, **values)
+    except ConfigError as error:
+        raise ConfigError(str(error)) from error
+    except (TypeError, ValueError) as error:
+        raise ConfigError(f"{name}: {error}") from error
+
+
+def _toml_value(value: object) -> str:
+    if value is None:
+        return '"none"'
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, tuple):
+        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")

@@ -1,0 +1,184 @@
+"""The GTSAM Pose2 pose graph behind :class:`gtslam.Slam` (method.md §6.1).
+
+Keys are global integer frame ids (the session of each frame lives in the caller's table).
+Factors and initial guesses are queued with :meth:`PoseGraph.add_prior`,
+:meth:`~PoseGraph.add_between` and :meth:`~PoseGraph.insert`; :meth:`~PoseGraph.optimize`
+hands them to the back end: an iSAM2 update (``solver="isam2"``, only the new keys' guesses),
+or a full Levenberg-Marquardt optimisation of the whole graph warm-started from the previous
+solution (``solver="batch"``, the authors' behaviour).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gtslam.config import BackendConfig, Kernel
+
+__all__ = ["PoseGraph", "covariance_model", "pose2"]
+
+
+def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
+    """A ``gtsam.Pose2`` from ``(x, y, theta)`` [m, m, rad] or a Pose2 (finite values)."""
+    if isinstance(pose, gtsam.Pose2):
+        values = np.array([pose.x(), pose.y(), pose.theta()])
+    else:
+        values = np.asarray(pose, dtype=np.float64)
+    if values.shape != (3,) or not np.isfinite(values).all():
+        raise ValueError(f"a pose must be three finite numbers (x, y, theta), got {pose!r}")
+    return gtsam.Pose2(float(values[0]), float(values[1]), float(values[2]))
+
+
+def covariance_model(
+    cov: ArrayLike, kernel: Kernel = "none", kernel_c: float = 1.0
+) -> gtsam.noiseModel.Base:
+    """A Gaussian noise model with 3x3 covariance ``cov`` (Pose2 tangent order x, y, theta),
+    wrapped in a robust ``kernel`` with constant ``kernel_c`` unless ``kernel == "none"``.
+
+    Raises ``ValueError`` unless ``cov`` is a finite, symmetric, positive-definite 3x3 matrix
+    (GTSAM would accept it and produce garbage sigmas).
+    """
+    matrix = np.asarray(cov, dtype=np.float64)
+    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
+        raise ValueError(f"a covariance must be a finite 3x3 matrix, got shape {matrix.shape}")
+    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-15):
+        raise ValueError("a covariance must be symmetric")
+    try:
+        np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        raise ValueError("a covariance must be positive definite") from None
+    gaussian = gtsam.noiseModel.Gaussian.Covariance(0.5 * (matrix + matrix.T))
+    estimators: dict[str, Any] = {
+        "huber": gtsam.noiseModel.mEstimator.Huber,
+        "cauchy": gtsam.noiseModel.mEstimator.Cauchy,
+        "geman_mcclure": gtsam.noiseModel.mEstimator.GemanMcClure,
+    }
+    if kernel == "none":
+        return gaussian
+    if kernel not in estimators:
+        raise ValueError(f"unknown robust kernel {kernel!r}")
+    return gtsam.noiseModel.Robust.Create(estimators[kernel].Create(kernel_c), gaussian)
+
+
+class PoseGraph:
+    """A Pose2 factor graph with an incremental or batch back end.
+
+    Parameters
+    ----------
+    backend : BackendConfig
+        The solver and its parameters.
+    """
+
+    def __init__(self, backend: BackendConfig) -> None:
+        self._config = backend
+        self._pending = gtsam.NonlinearFactorGraph()
+        self._pending_values = gtsam.Values()
+        self._graph = gtsam.NonlinearFactorGraph()  # every factor handed to the back end
+        self._values = gtsam.Values()  # batch: the current solution
+        self._isam: gtsam.ISAM2 | None = None
+        if backend.solver == "isam2":
+            params = gtsam.ISAM2Params()
+            params.setRelinearizeThreshold(backend.isam2_relinearize_threshold)
+            params.relinearizeSkip = backend.isam2_relinearize_skip
+            params.setFactorization("QR")  # Cholesky throws on the fallback Σ = 50 I (measured)
+            self._isam = gtsam.ISAM2(params)
+        self._estimate = gtsam.Values()
+        self._loop_pending = False
+
+    @property
+    def solver(self) -> str:
+        """``"isam2"`` or ``"batch"``."""
+        return self._config.solver
+
+    def __contains__(self, key: int) -> bool:
+        return key >= 0 and (self._estimate.exists(key) or self._pending_values.exists(key))
+
+    def add_prior(self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]) -> None:
+        """Queue a prior on ``key`` at ``pose`` with standard deviations (x [m], y [m], theta
+        [rad])."""
+        noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=np.float64))
+        self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
+
+    def add_between(
+        self,
+        key_a: int,
+        key_b: int,
+        pose_b_in_a: ArrayLike | gtsam.Pose2,
+        cov: ArrayLike,
+        kernel: Kernel = "none",
+        kernel_c: float = 1.0,
+        loop: bool = False,
+    ) -> None:
+        """Queue ``BetweenFactorPose2(key_a, key_b, T)``: ``T`` is the pose of frame b in frame a
+        (``pose_a.between(pose_b)``), with covariance ``cov`` in b's tangent space (x, y,
+        theta) and an optional robust kernel (see :func:`covariance_model`). ``loop`` marks a
+        loop closure, after which iSAM2 runs its extra updates."""
+        noise = covariance_model(cov, kernel, kernel_c)
+        self._loop_pending |= loop
+        self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(pose_b_in_a), noise))
+
+    def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
+        """Queue the initial guess of a new key."""
+        if key in self:
+            raise ValueError(f"key {key} already has an estimate")
+        self._pending_values.insert(key, pose2(guess))
+
+    def optimize(self) -> None:
+        """Hand the queued factors and guesses to the back end and update the estimates."""
+        if self._pending.size() == 0 and self._pending_values.size() == 0:
+            return
+        self._graph.push_back(self._pending)
+        if self._isam is not None:
+            self._isam.update(self._pending, self._pending_values)
+            if self._loop_pending:
+                for _ in range(self._config.isam2_extra_updates):
+                    self._isam.update()
+            self._estimate = self._isam.calculateEstimate()
+        else:
+            self._values.insert(self._pending_values)
+            params = gtsam.LevenbergMarquardtParams()
+            params.setMaxIterations(self._config.lm_max_iterations)
+            params.setRelativeErrorTol(self._config.lm_relative_error_tol)
+            params.setAbsoluteErrorTol(self._config.lm_absolute_error_tol)
+            params.setlambdaInitial(self._config.lm_lambda_initial)
+            self._values = gtsam.LevenbergMarquardtOptimizer(
+                self._graph, self._values, params
+            ).optimize()
+            self._estimate = self._values
+        self._pending = gtsam.NonlinearFactorGraph()
+        self._pending_values = gtsam.Values()
+        self._loop_pending = False
+
+    def pose(self, key: int) -> gtsam.Pose2:
+        """The current estimate of ``key`` (its queued guess if not optimised yet)."""
+        if self._estimate.exists(key):
+            return self._estimate.atPose2(key)
+        if self._pending_values.exists(key):
+            return self._pending_values.atPose2(key)
+        raise KeyError(f"no estimate for key {key}")
+
+    def poses(self, keys: Sequence[int]) -> NDArray[np.float64]:
+        """The estimates of ``keys`` as an ``(N, 3)`` array of x, y, theta."""
+        out = np.empty((len(keys), 3), dtype=np.float64)
+        for row, key in enumerate(keys):
+            pose = self.pose(key)
+            out[row] = (pose.x(), pose.y(), pose.theta())
+        return out
+
+    def marginal_covariance(self, key: int) -> NDArray[np.float64]:
+        """The 3x3 marginal covariance of an optimised key (tangent order x, y, theta)."""
+        if not self._estimate.exists(key):
+            raise KeyError(f"no optimised estimate for key {key}")
+        if self._isam is not None:
+            return np.asarray(self._isam.marginalCovariance(key), dtype=np.float64)
+        marginals = gtsam.Marginals(self._graph, self._estimate)
+        return np.asarray(marginals.marginalCovariance(key), dtype=np.float64)
+
+    @property
+    def factor_count(self) -> int:
+        """Factors handed to the back end so far."""
+        return int(self._graph.size())

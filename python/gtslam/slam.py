@@ -1,0 +1,547 @@
+"""Multi-session ground-texture SLAM: :class:`Slam` (method.md §6).
+
+One :class:`Slam` holds a pose graph (:mod:`gtslam.graph`) keyed by global frame ids, a table of
+the session of every frame, the frames' ORB features and a bag-of-words database. Each
+:meth:`Slam.insert_frame` runs method.md §6.1 for the configured method: features, odometry to
+the previous frame of the session, an optional prior, loop-closure candidates from the
+database (window, score, match-count and covariance gates, with the method's covariance
+scaling, §6.2) and a back-end update. Every verified candidate is recorded with the reason it
+was accepted or rejected (:meth:`Slam.loop_closures`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from time import perf_counter
+from typing import Literal
+
+import cv2
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gtslam.camera import Camera
+from gtslam.config import Config
+from gtslam.errors import EstimationError
+from gtslam.estimate import RobustEstimate, estimate_transform
+from gtslam.features import Features, extract_features
+from gtslam.geometry import overlap_area
+from gtslam.graph import PoseGraph, pose2
+from gtslam.matching import match_features
+from gtslam.place import PlaceDatabase, Vocabulary
+from gtslam.texture import HistogramAccumulator, jih_score, kld_score
+
+__all__ = ["FrameRecord", "LoopRecord", "Slam", "StageTimes"]
+
+#: Odometry outcome of a frame: ``"first"`` (first frame of a session, no odometry),
+#: ``"ok"``, ``"fallback"`` (matching or estimation failed: the previous transform with the
+#: fallback covariance), ``"boundary"`` (the paper profile's odometry factor from the previous
+#: session's last frame) or ``"boundary-skipped"`` (that cross-session match failed; no factor).
+OdometryStatus = Literal["first", "ok", "fallback", "boundary", "boundary-skipped"]
+#: Why a candidate was accepted or rejected.
+Reason = Literal["accepted", "no-overlap", "few-matches", "estimation-failed", "covariance"]
+
+_KLD_METHODS = ("kld", "kld-gray", "kld-overlap")
+_OVERLAP_METHODS = ("overlap", "kld-overlap")
+
+
+@dataclass(slots=True)
+class StageTimes:
+    """Seconds spent on one frame per stage; ``total_s`` is all the work of the frame."""
+
+    features_s: float = 0.0
+    match_s: float = 0.0
+    place_s: float = 0.0
+    estimate_s: float = 0.0
+    backend_s: float = 0.0
+    total_s: float = 0.0
+
+
+@dataclass(frozen=True, slots=True)
+class FrameRecord:
+    """One inserted frame: global id, session, index in the session, odometry outcome, KLD
+    score (NaN for methods that do not compute it) and stage timings."""
+
+    frame: int
+    session: int
+    index: int
+    odometry: OdometryStatus
+    kld: float
+    times: StageTimes
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class LoopRecord:
+    """One verified loop-closure candidate of frame ``frame`` against ``cand_frame``.
+
+    ``pose`` is the estimated pose of the candidate in the current frame (x, y, theta) and
+    ``cov`` its covariance after scaling by ``cov_scale``, both ``None`` when the candidate was
+    rejected before estimation; ``log10_lambda_max`` is log10 of the largest eigenvalue of
+    ``cov`` (NaN without one); ``matches`` is -1 when the candidate was not matched.
+    """
+
+    frame: int
+    session: int
+    cand_frame: int
+    cand_session: int
+    bow_score: float
+    matches: int
+    pose: tuple[float, float, float] | None
+    cov: NDArray[np.float64] | None
+    log10_lambda_max: float
+    cov_scale: float
+    accepted: bool
+    reason: Reason
+
+
+@dataclass(slots=True)
+class _Session:
+    """The frames of one session and its odometry state."""
+
+    session_id: int
+    frames: list[int] = field(default_factory=list)
+    last_transform: gtsam.Pose2 = field(default_factory=gtsam.Pose2)
+
+
+class Slam:
+    """Multi-session ground-texture SLAM with one of method.md's methods.
+
+    Parameters
+    ----------
+    config : Config
+        The method and every parameter (:meth:`Config.default` / :meth:`Config.paper`).
+    camera : Camera
+        The floor camera; every image must have its size.
+    vocabulary : Vocabulary, optional
+        The bag-of-words vocabulary. Without one, methods that close loops train one
+        (``config.vocabulary``) from the map's first session when that session ends, so loops
+        are searched from the second session on only; pass the dataset's vocabulary (or one
+        trained with ``gtslam vocab``) to close loops within the first session too.
+
+    Examples
+    --------
+    >>> slam = Slam(Config.default("kld"), camera)  # doctest: +SKIP
+    >>> slam.new_session()  # doctest: +SKIP
+    >>> frame_id = slam.insert_frame(image_bgr, prior=(0.0, 0.0, 0.0))  # doctest: +SKIP
+    """
+
+    def __init__(
+        self, config: Config, camera: Camera, vocabulary: Vocabulary | None = None
+    ) -> None:
+        if not isinstance(config, Config):
+            raise TypeError(f"config must be a gtslam.Config, got {type(config).__name__}")
+        if not isinstance(camera, Camera):
+            raise TypeError(f"camera must be a gtslam.Camera, got {type(camera).__name__}")
+        if vocabulary is not None and not isinstance(vocabulary, Vocabulary):
+            raise TypeError(f"vocabulary must be a gtslam.Vocabulary, got {vocabulary!r}")
+        self._config = config
+        self._camera = camera
+        self._vocabulary = vocabulary
+        self._footprint = camera.footprint(config.ground.projection)
+        self._graph = PoseGraph(config.backend)
+        self._database: PlaceDatabase | None = None
+        self._database_frames: list[int] = []
+        self._new_database()
+        self._sessions: dict[int, _Session] = {}
+        self._current: _Session | None = None
+        self._finished: dict[int, NDArray[np.float64]] = {}  # original-many: finished maps
+        self._features: list[Features] = []
+        self._grays: list[bytes] = []  # jih: PNG-compressed gray images
+        self._records: list[FrameRecord] = []
+        self._loops: list[LoopRecord] = []
+        self._baseline = HistogramAccumulator()
+        self._baseline_session: int | None = None
+
+    @property
+    def config(self) -> Config:
+        """The configuration."""
+        return self._config
+
+    @property
+    def vocabulary(self) -> Vocabulary | None:
+        """The vocabulary in use (``None`` until one is trained when none was given)."""
+        return self._vocabulary
+
+    # --- sessions ---------------------------------------------------------------------------
+
+    def new_session(self, session_id: int | None = None) -> int:
+        """Start a new session and return its id (``None``: one more than the largest so far,
+        0 for the first). Frames inserted next belong to it."""
+        if session_id is None:
+            session_id = max(self._sessions, default=-1) + 1
+        if isinstance(session_id, bool) or not isinstance(session_id, int | np.integer):
+            raise TypeError(f"session_id must be an integer, got {session_id!r}")
+        session_id = int(session_id)
+        if session_id in self._sessions:
+            raise ValueError(f"session {session_id} already exists")
+        previous = self._current
+        if previous is not None and previous.frames:
+            self._end_session(previous)
+        self._current = self._sessions[session_id] = _Session(session_id)
+        return session_id
+
+    def _end_session(self, session: _Session) -> None:
+        needs_database = self._config.method != "odometry"
+        if needs_database and self._vocabulary is None:
+            settings = self._config.vocabulary
+            self._vocabulary = Vocabulary.train(
+                [self._features[f].descriptors for f in session.frames],
+                k=settings.k,
+                levels=settings.levels,
+                seed=settings.seed,
+            )
+            self._new_database()
+            if self._config.method != "original-many":
+                for frame in session.frames:
+                    self._add_to_database(frame)
+        if self._config.method == "original-many":
+            self._finished[session.session_id] = self._graph.poses(session.frames)
+            self._graph = PoseGraph(self._config.backend)
+            self._new_database()
+
+    def _new_database(self) -> None:
+        self._database = None if self._vocabulary is None else PlaceDatabase(self._vocabulary)
+        self._database_frames = []
+
+    def _add_to_database(self, frame: int) -> None:
+        if self._database is not None:
+            self._database.add(self._features[frame].descriptors)
+            self._database_frames.append(frame)
+
+    # --- frames -----------------------------------------------------------------------------
+
+    def insert_frame(
+        self, image_bgr: NDArray[np.uint8], prior: ArrayLike | gtsam.Pose2 | None = None
+    ) -> int:
+        """Add the next image of the current session and return its global frame id.
+
+        Parameters
+        ----------
+        image_bgr : ndarray of uint8, shape (H, W, 3)
+            The BGR image (a gray ``(H, W)`` image works for methods other than ``kld``
+            and ``kld-overlap``); its size must be the camera's.
+        prior : (x, y, theta) or gtsam.Pose2, optional
+            A pose of the robot in the world [m, rad], added as a prior with variance
+            ``config.session.prior_variance`` (the paper's driver passes the ground truth for
+            each session's first frame).
+
+        Raises
+        ------
+        TypeError
+            The image is not a uint8 array.
+        ValueError
+            The image has the wrong shape or size, or the prior is not three finite numbers.
+        """
+        start = perf_counter()
+        times = StageTimes()
+        prior_pose = None if prior is None else pose2(prior)
+        if self._config.method in ("kld", "kld-overlap"):
+            _check_color(image_bgr)
+        features = extract_features(
+            image_bgr, self._camera, self._config.orb, self._config.ground.projection
+        )
+        if self._current is None:
+            self.new_session()
+        assert self._current is not None
+        session = self._current
+        frame = len(self._features)
+        kld = self._kld(image_bgr, session.session_id)
+        self._features.append(features)
+        if self._config.method == "jih":
+            self._grays.append(_encode_gray(image_bgr))
+        times.features_s = perf_counter() - start
+
+        tick = perf_counter()
+        self._add_to_database(frame)
+        times.place_s += perf_counter() - tick
+        status, guess = self._odometry(session, frame, times)
+        if prior_pose is not None:
+            sigma = math.sqrt(self._config.session.prior_variance)
+            self._graph.add_prior(frame, prior_pose, (sigma, sigma, sigma))
+            guess = prior_pose
+        elif status in ("first", "boundary-skipped"):
+            self._graph.add_prior(frame, guess, self._config.session.weak_prior_sigmas)
+        self._graph.insert(frame, guess)
+        session.frames.append(frame)
+
+        if self._config.method in _OVERLAP_METHODS:
+            self._timed_optimize(times)
+        if self._config.method != "odometry":
+            self._close_loops(frame, session.session_id, kld, times)
+        self._timed_optimize(times)
+        times.total_s = perf_counter() - start
+        index = len(session.frames) - 1
+        self._records.append(FrameRecord(frame, session.session_id, index, status, kld, times))
+        return frame
+
+    def _timed_optimize(self, times: StageTimes) -> None:
+        tick = perf_counter()
+        self._graph.optimize()
+        times.backend_s += perf_counter() - tick
+
+    def _kld(self, image: NDArray[np.uint8], session_id: int) -> float:
+        """The frame's KLD against the pooled first-session baseline (0 in that session)."""
+        method = self._config.method
+        if method not in _KLD_METHODS:
+            return math.nan
+        if method == "kld-gray":
+            image = _gray(image)
+        if self._baseline_session is None:
+            self._baseline_session = session_id
+        if session_id == self._baseline_session:
+            self._baseline.add(image)
+            return 0.0
+        texture = self._config.texture
+        return float(kld_score(image, self._baseline, texture.kld_eps, texture.kld_skip_empty))
+
+    def _estimate(
+        self, query: Features, train: Features, times: StageTimes
+    ) -> tuple[int, RobustEstimate | None]:
+        """Match ``query`` to ``train`` and estimate the pose of ``train`` in ``query``; the
+        estimate is ``None`` with too few matches, a degenerate fit or an unusable Σ."""
+        config = self._config
+        tick = perf_counter()
+        matches = match_features(query, train, config.matcher.ratio, config.matcher.method)
+        times.match_s += perf_counter() - tick
+        if len(matches) < config.loop.min_matches:
+            return len(matches), None
+        points_query, points_train = matches.points(query, train)
+        tick = perf_counter()
+        try:
+            estimate = estimate_transform(
+                points_query,
+                points_train,
+                loss=config.estimator.loss,
+                c=config.estimator.c,
+                sigma=config.estimator.sigma_m,
+                init=config.estimator.init,
+                ransac_threshold=config.estimator.ransac_threshold_m,
+                max_iterations=config.estimator.max_iterations,
+            )
+        except EstimationError:
+            return len(matches), None
+        finally:
+            times.estimate_s += perf_counter() - tick
+        if not _positive_definite(estimate.cov):
+            return len(matches), None
+        return len(matches), estimate
+
+    def _odometry(
+        self, session: _Session, frame: int, times: StageTimes
+    ) -> tuple[OdometryStatus, gtsam.Pose2]:
+        """Add the odometry factor of ``frame``; returns its status and initial guess."""
+        if session.frames:
+            previous = session.frames[-1]
+        elif self._config.session.cross_session_odometry and (frame - 1) in self._graph:
+            previous = frame - 1
+        else:
+            return "first", gtsam.Pose2()
+        _, estimate = self._estimate(self._features[previous], self._features[frame], times)
+        boundary = not session.frames
+        if estimate is None and boundary:
+            return "boundary-skipped", gtsam.Pose2()
+        if estimate is None:
+            transform = session.last_transform
+            cov = np.eye(3) * self._config.session.odometry_fallback_variance
+            status: OdometryStatus = "fallback"
+        else:
+            transform = pose2(estimate.pose)
+            cov = estimate.cov
+            status = "boundary" if boundary else "ok"
+        if not boundary:
+            session.last_transform = transform
+        self._graph.add_between(previous, frame, transform, cov)
+        return status, self._graph.pose(previous).compose(transform)
+
+    def _close_loops(self, frame: int, session_id: int, kld: float, times: StageTimes) -> None:
+        if self._database is None:
+            return
+        config = self._config.loop
+        features = self._features[frame]
+        tick = perf_counter()
+        results = self._database.query(
+            features.descriptors, top_k=None, min_score=config.bow_min_score
+        )
+        times.place_s += perf_counter() - tick
+        verified = 0
+        for entry, score in results:
+            candidate = self._database_frames[entry]
+            if frame - candidate < config.window_frames:
+                continue
+            if config.max_candidates is not None and verified >= config.max_candidates:
+                break
+            verified += 1
+            record = self._verify(frame, session_id, candidate, score, kld, times)
+            self._loops.append(record)
+
+    def _verify(
+        self,
+        frame: int,
+        session_id: int,
+        candidate: int,
+        score: float,
+        kld: float,
+        times: StageTimes,
+    ) -> LoopRecord:
+        """Gate one candidate; add its loop factor if it passes."""
+        config = self._config
+        cand_session = self._records[candidate].session
+        reject = _Rejection(frame, session_id, candidate, cand_session, score)
+        if config.method in _OVERLAP_METHODS and not self._overlapping(frame, candidate):
+            return reject("no-overlap")
+        matches, estimate = self._estimate(self._features[frame], self._features[candidate], times)
+        if estimate is None:
+            reason: Reason = (
+                "few-matches" if matches < config.loop.min_matches else ("estimation-failed")
+            )
+            return reject(reason, matches)
+        scale = self._cov_scale(frame, candidate, session_id, cand_session, kld)
+        cov = np.asarray(estimate.cov, dtype=np.float64) * scale
+        log10_lambda = float(np.log10(np.linalg.eigvalsh(cov).max()))
+        accepted = log10_lambda <= config.loop.max_log10_lambda
+        if accepted:
+            self._graph.add_between(
+                frame,
+                candidate,
+                estimate.pose,
+                cov,
+                config.loop.loop_kernel,
+                config.loop.loop_kernel_c,
+                loop=True,
+            )
+        x, y, theta = (float(v) for v in estimate.pose)
+        return LoopRecord(
+            frame,
+            session_id,
+            candidate,
+            cand_session,
+            score,
+            matches,
+            (x, y, theta),
+            cov,
+            log10_lambda,
+            scale,
+            accepted,
+            "accepted" if accepted else "covariance",
+        )
+
+    def _cov_scale(
+        self, frame: int, candidate: int, session_id: int, cand_session: int, kld: float
+    ) -> float:
+        """The method's covariance inflation (method.md §6.2)."""
+        method = self._config.method
+        if method in _KLD_METHODS:
+            return 1.0 + kld
+        if method == "jih" and session_id != cand_session:
+            score = jih_score(
+                _decode_gray(self._grays[frame]),
+                _decode_gray(self._grays[candidate]),
+                self._config.texture.jih_bins,
+            )
+            return 1.0 / (score + 1e-20)
+        return 1.0
+
+    def _overlapping(self, frame: int, candidate: int) -> bool:
+        """Whether the current estimates' floor footprints intersect (any positive area)."""
+        polygons = [self._world_footprint(self._graph.pose(key)) for key in (frame, candidate)]
+        return overlap_area(polygons[0], polygons[1]) > 0.0
+
+    def _world_footprint(self, pose: gtsam.Pose2) -> NDArray[np.float64]:
+        c, s = math.cos(pose.theta()), math.sin(pose.theta())
+        rotation = np.array([[c, -s], [s, c]])
+        return np.asarray(self._footprint @ rotation.T + [pose.x(), pose.y()])
+
+    # --- results ----------------------------------------------------------------------------
+
+    def poses(self) -> dict[int, NDArray[np.float64]]:
+        """Current estimates per session: ``{session_id: (N, 3) array of x, y, theta}`` in
+        frame order (finished sessions of ``original-many`` keep their final map)."""
+        out: dict[int, NDArray[np.float64]] = {}
+        for session_id, session in self._sessions.items():
+            if session_id in self._finished:
+                out[session_id] = self._finished[session_id].copy()
+            else:
+                out[session_id] = self._graph.poses(session.frames)
+        return out
+
+    def loop_closures(self) -> list[LoopRecord]:
+        """Every verified loop-closure candidate so far, in the order verified."""
+        return list(self._loops)
+
+    def kld_scores(self) -> dict[int, NDArray[np.float64]]:
+        """Each frame's KLD score per session (0 in the baseline session; NaN for methods that
+        do not use KLD)."""
+        return {
+            session_id: np.array([self._records[f].kld for f in session.frames], dtype=np.float64)
+            for session_id, session in self._sessions.items()
+        }
+
+    def frames(self) -> list[FrameRecord]:
+        """The record of every inserted frame, by frame id."""
+        return list(self._records)
+
+    def marginal_covariance(self, frame: int) -> NDArray[np.float64]:
+        """The 3x3 marginal covariance of a frame of the current map (x, y, theta)."""
+        return self._graph.marginal_covariance(frame)
+
+
+@dataclass(frozen=True, slots=True)
+class _Rejection:
+    """Builds the record of a candidate rejected before its covariance was known."""
+
+    frame: int
+    session: int
+    candidate: int
+    cand_session: int
+    score: float
+
+    def __call__(self, reason: Reason, matches: int = -1) -> LoopRecord:
+        return LoopRecord(
+            self.frame,
+            self.session,
+            self.candidate,
+            self.cand_session,
+            self.score,
+            matches,
+            None,
+            None,
+            math.nan,
+            1.0,
+            False,
+            reason,
+        )
+
+
+def _check_color(image: object) -> None:
+    if isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim != 3:
+        raise ValueError(f"the kld methods need a BGR image of shape (H, W, 3), got {image.shape}")
+
+
+def _positive_definite(cov: ArrayLike) -> bool:
+    matrix = np.asarray(cov, dtype=np.float64)
+    if not np.isfinite(matrix).all():
+        return False
+    try:
+        np.linalg.cholesky(matrix)
+    except np.linalg.LinAlgError:
+        return False
+    return True
+
+
+def _gray(image: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    if image.ndim == 2:
+        return image
+    return np.asarray(cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_BGR2GRAY))
+
+
+def _encode_gray(image: NDArray[np.uint8]) -> bytes:
+    """The gray image, PNG-compressed (lossless): the jih method compares full images."""
+    ok, data = cv2.imencode(".png", _gray(image))
+    if not ok:
+        raise RuntimeError("cv2.imencode failed to compress a gray image")
+    return bytes(data.tobytes())
+
+
+def _decode_gray(data: bytes) -> NDArray[np.uint8]:
+    return np.asarray(cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE))

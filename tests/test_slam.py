@@ -1,0 +1,198 @@
+"""The SLAM pipeline end to end: every method in both profiles, the API's contracts, robustness."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from gtslam import Config, Dataset, Slam
+from gtslam.config import METHODS, PROFILES
+from gtslam.features import extract_features
+from gtslam.metrics import orientation_rmse_deg, position_rmse_m
+from gtslam.place import Vocabulary
+from gtslam.runner import RunResult, run_dataset
+
+
+def _vocabulary(dataset: Dataset, config: Config) -> Vocabulary:
+    return Vocabulary.train(
+        [
+            extract_features(
+                f.image(), dataset.camera, config.orb, config.ground.projection
+            ).descriptors
+            for f in dataset.sessions[0]
+        ]
+    )
+
+
+def _truth(dataset: Dataset) -> dict[int, np.ndarray]:
+    return {s.session: s.poses() for s in dataset.sessions}
+
+
+@pytest.fixture(scope="module")
+def tiny_vocabularies(tiny_dataset: Dataset) -> dict[str, Vocabulary]:
+    return {p: _vocabulary(tiny_dataset, Config.for_profile(p)) for p in PROFILES}
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("profile", PROFILES)
+def test_every_method_runs_on_tiny(
+    method: str, profile: str, tiny_dataset: Dataset, tiny_vocabularies: dict[str, Vocabulary]
+) -> None:
+    config = Config.for_profile(profile, method)
+    result = run_dataset(tiny_dataset, config, tiny_vocabularies[profile], progress=False)
+    truth = _truth(tiny_dataset)
+    assert len(result.frames) == tiny_dataset.frame_count  # no frame dropped
+    for session in tiny_dataset.sessions:
+        for poses in (result.snapshots, result.final):
+            assert poses[session.session].shape == (len(session), 3)
+            assert np.isfinite(poses[session.session]).all()
+        # the ground-truth prior (variance 1e-5) pins each session's first frame
+        first = result.snapshots[session.session][0]
+        assert math.hypot(*(first[:2] - session[0].pose[:2])) < 0.01
+    # The tiny preset's 320x180 images give only 3-14 matches per successive pair, so some
+    # odometry steps fall back to the previous transform: measured RMSE 0.41 m for every method
+    # in both profiles (no loop passes the 30-frame window in 36 frames but one candidate).
+    assert position_rmse_m(result.snapshots, truth) < 0.6
+    assert orientation_rmse_deg(result.snapshots, truth) < 15.0
+    statuses = [r.odometry for r in result.frames]
+    firsts = [statuses[i] for i in (0, 12, 24)]
+    if profile == "paper" and method != "original-many":
+        assert set(firsts[1:]) <= {"boundary", "boundary-skipped"}
+    else:
+        assert firsts == ["first"] * 3
+    assert "fallback" in statuses  # the run recovered from failed odometry
+    _check_loops(result, method)
+
+
+def _check_loops(result: RunResult, method: str) -> None:
+    config = result.config
+    for loop in result.loops:
+        assert loop.frame - loop.cand_frame >= config.loop.window_frames
+        assert loop.bow_score >= config.loop.bow_min_score
+        if loop.cov is not None:
+            assert loop.log10_lambda_max == pytest.approx(
+                math.log10(np.linalg.eigvalsh(loop.cov).max())
+            )
+            assert loop.accepted == (loop.log10_lambda_max <= config.loop.max_log10_lambda)
+            if method in ("kld", "kld-gray", "kld-overlap"):
+                assert loop.cov_scale == pytest.approx(1.0 + result.frames[loop.frame].kld)
+            elif method != "jih":
+                assert loop.cov_scale == 1.0
+        else:
+            assert not loop.accepted
+    if method == "odometry":
+        assert result.loops == []
+
+
+@pytest.fixture
+def tiny_slam(tiny_dataset: Dataset, tiny_vocabularies: dict[str, Vocabulary]) -> Slam:
+    return Slam(Config.default("kld"), tiny_dataset.camera, tiny_vocabularies["default"])
+
+
+def test_sessions_and_kld_scores(tiny_dataset: Dataset, tiny_slam: Slam) -> None:
+    s0, s1 = tiny_dataset.sessions[0], tiny_dataset.sessions[1]
+    assert tiny_slam.new_session() == 0
+    ids = [tiny_slam.insert_frame(f.image(), f.pose if f.index == 0 else None) for f in s0[:3]]
+    assert ids == [0, 1, 2]
+    assert tiny_slam.new_session(session_id=7) == 7
+    assert tiny_slam.new_session() == 8
+    with pytest.raises(ValueError, match="already exists"):
+        tiny_slam.new_session(7)
+    for f in s1[:2]:
+        tiny_slam.insert_frame(f.image(), f.pose if f.index == 0 else None)
+    scores = tiny_slam.kld_scores()
+    np.testing.assert_array_equal(scores[0], np.zeros(3))
+    assert scores[7].shape == (0,)
+    assert (scores[8] > 0).all()
+    poses = tiny_slam.poses()
+    assert [len(poses[k]) for k in (0, 7, 8)] == [3, 0, 2]
+
+
+def test_bad_input_is_refused_and_no_frame_is_recorded(
+    tiny_dataset: Dataset, tiny_slam: Slam
+) -> None:
+    image = tiny_dataset.sessions[0][0].image()
+    with pytest.raises(TypeError, match="uint8"):
+        tiny_slam.insert_frame(image.astype(np.float32))
+    with pytest.raises(ValueError, match="320x180"):
+        tiny_slam.insert_frame(image[:100])
+    with pytest.raises(ValueError, match=r"\(H, W, 3\)"):
+        tiny_slam.insert_frame(image[:, :, 0])  # kld compares colour histograms
+    with pytest.raises(ValueError, match="finite"):
+        tiny_slam.insert_frame(image, prior=(0.0, math.nan, 0.0))
+    assert tiny_slam.frames() == []
+    assert tiny_slam.insert_frame(image) == 0
+
+
+def test_session_without_prior_is_its_own_component(tiny_dataset: Dataset) -> None:
+    """No prior anywhere: each session starts at the origin under the weak prior; the solver
+    neither crashes nor moves the first frame far from where odometry puts it."""
+    slam = Slam(Config.default("original-single"), tiny_dataset.camera)
+    for session in tiny_dataset.sessions:
+        slam.new_session(session.session)
+        for frame in session:
+            slam.insert_frame(frame.image())
+    for poses in slam.poses().values():
+        assert np.isfinite(poses).all()
+        np.testing.assert_allclose(poses[0], 0.0, atol=1e-6)
+    # no vocabulary given: one was trained from the first session when it ended
+    assert slam.vocabulary is not None
+
+
+def test_odometry_failure_falls_back_and_boundary_is_skipped(tiny_dataset: Dataset) -> None:
+    """A blank image has no features: odometry falls back to the previous transform with the
+    fallback covariance; across a session boundary the paper profile skips the factor."""
+    blank = np.zeros_like(tiny_dataset.sessions[0][0].image())
+    session = tiny_dataset.sessions[0]
+    for profile in PROFILES:
+        slam = Slam(Config.for_profile(profile, "odometry"), tiny_dataset.camera)
+        slam.new_session()
+        for frame in session[:3]:
+            slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
+        slam.insert_frame(blank)
+        slam.new_session()
+        slam.insert_frame(blank, prior=session[5].pose)
+        slam.insert_frame(blank)
+        statuses = [r.odometry for r in slam.frames()]
+        boundary = "boundary-skipped" if profile == "paper" else "first"
+        assert statuses == ["first", "ok", "ok", "fallback", boundary, "fallback"]
+        poses = slam.poses()
+        # the fallback repeats the previous step
+        step = poses[0][2, :2] - poses[0][1, :2]
+        assert np.linalg.norm(poses[0][3, :2] - poses[0][2, :2]) == pytest.approx(
+            np.linalg.norm(step), rel=0.05
+        )
+        np.testing.assert_allclose(poses[1][0], session[5].pose, atol=0.01)
+
+
+def test_original_many_keeps_finished_sessions(
+    tiny_dataset: Dataset, tiny_vocabularies: dict[str, Vocabulary]
+) -> None:
+    config = Config.paper("original-many")
+    result = run_dataset(tiny_dataset, config, tiny_vocabularies["paper"], progress=False)
+    for session in tiny_dataset.sessions:
+        np.testing.assert_array_equal(
+            result.final[session.session], result.snapshots[session.session]
+        )
+    assert all(loop.session == loop.cand_session for loop in result.loops)
+
+
+@pytest.mark.small
+@pytest.mark.parametrize("method", ["kld", "original-single"])
+@pytest.mark.parametrize("profile", PROFILES)
+def test_small_preset_accuracy(method: str, profile: str, small_dataset: Dataset) -> None:
+    """On the small preset (1266x711, 3 x 40 frames) loop closures make the map accurate.
+
+    Measured (seed 0): default profile 1.0 mm position RMSE for both methods (odometry alone
+    37 mm); paper profile 69 mm (its sigma = 1 m estimator from the identity is coarser;
+    odometry alone 126 mm). The bounds leave 2-3x room for platform differences."""
+    config = Config.for_profile(profile, method)
+    result = run_dataset(small_dataset, config, _vocabulary(small_dataset, config), progress=False)
+    truth = _truth(small_dataset)
+    bound_m, bound_deg = (0.003, 0.1) if profile == "default" else (0.15, 8.0)
+    assert position_rmse_m(result.snapshots, truth) < bound_m
+    assert orientation_rmse_deg(result.snapshots, truth) < bound_deg
+    assert position_rmse_m(result.final, truth) <= position_rmse_m(result.snapshots, truth)
+    assert sum(loop.accepted for loop in result.loops) >= 50  # measured 81-87
+    _check_loops(result, method)
