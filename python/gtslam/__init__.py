@@ -7,19 +7,51 @@ see :mod:`gtslam.texture`, :mod:`gtslam.geometry` and :mod:`gtslam.estimate` for
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from gtslam._core import __version__
-from gtslam.errors import ConfigError, DatasetError, EstimationError, GtslamError
+from gtslam.camera import Camera
+from gtslam.dataset import Dataset, Frame, Session
+from gtslam.errors import ConfigError, DatasetError, EstimationError, FetchError, GtslamError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.geometry import footprint, ground_points, overlap_area, overlap_areas
+from gtslam.place import FormatError, PlaceDatabase, Vocabulary
 from gtslam.texture import HistogramAccumulator, histograms, jih_score, kl_divergence, kld_score
 
+if TYPE_CHECKING:
+    from gtslam.config import Config
+    from gtslam.slam import Slam
+
+#: Public names imported on first use: they pull in OpenCV and GTSAM, which the CLI's parser
+#: and the numeric kernels do not need.
+_LAZY = {"Config": "gtslam.config", "Slam": "gtslam.slam"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'gtslam' has no attribute {name!r}")
+
+
 __all__ = [
+    "Camera",
+    "Config",
     "ConfigError",
+    "Dataset",
     "DatasetError",
     "EstimationError",
+    "FetchError",
+    "FormatError",
+    "Frame",
     "GtslamError",
     "HistogramAccumulator",
+    "PlaceDatabase",
     "RobustEstimate",
+    "Session",
+    "Slam",
+    "Vocabulary",
     "__version__",
     "estimate_transform",
     "footprint",

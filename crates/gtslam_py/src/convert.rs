@@ -5,31 +5,53 @@
 //! what was expected. Images stay zero-copy views with their original strides.
 
 use nalgebra::{Matrix3, Matrix4, Point2};
-use numpy::ndarray::{ArrayView2, ArrayView3, Axis, Ix2, Ix3};
+use numpy::ndarray::{Array2, ArrayD, ArrayView2, ArrayView3, Axis, Dimension, Ix1, Ix2, Ix3};
 use numpy::{
-    PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArray, PyUntypedArrayMethods,
+    Element, PyReadonlyArray, PyReadonlyArray2, PyReadonlyArrayDyn, PyUntypedArray,
+    PyUntypedArrayMethods,
 };
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 /// Describes the dtype and shape of `obj` for error messages.
 fn describe(obj: &Bound<'_, PyAny>) -> String {
-    match obj.cast::<PyUntypedArray>() {
-        Ok(array) => {
-            let dtype = array
-                .dtype()
-                .str()
-                .map_or_else(|_| "?".to_owned(), |s| s.to_string());
-            format!("an array of dtype {dtype} and shape {:?}", array.shape())
-        }
-        Err(_) => {
-            let name = obj
-                .get_type()
-                .name()
-                .map_or_else(|_| "?".to_owned(), |s| s.to_string());
-            format!("an object of type {name}")
-        }
+    if let Ok(array) = obj.cast::<PyUntypedArray>() {
+        let dtype = array
+            .dtype()
+            .str()
+            .map_or_else(|_| "?".to_owned(), |s| s.to_string());
+        return format!("an array of dtype {dtype} and shape {:?}", array.shape());
     }
+    let name = obj
+        .get_type()
+        .name()
+        .map_or_else(|_| "?".to_owned(), |s| s.to_string());
+    format!("an object of type {name}")
+}
+
+/// Extracts a read-only array of element type `T` and dimensionality `D`.
+///
+/// A wrong type or dtype is a `TypeError`; the right dtype with the wrong number of dimensions
+/// is a `ValueError` (a shape mistake), as NumPy reports them.
+fn readonly<'py, T: Element, D: Dimension>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    dtype: &str,
+    expected: &str,
+) -> PyResult<PyReadonlyArray<'py, T, D>> {
+    if let Ok(array) = obj.extract::<PyReadonlyArray<'py, T, D>>() {
+        return Ok(array);
+    }
+    if let Ok(array) = obj.extract::<PyReadonlyArrayDyn<'py, T>>() {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape {expected}, got {:?}",
+            array.shape()
+        )));
+    }
+    Err(PyTypeError::new_err(format!(
+        "{name} must be a numpy {dtype} array of shape {expected}, got {}",
+        describe(obj)
+    )))
 }
 
 /// Extracts a read-only uint8 array of any dimensionality.
@@ -38,12 +60,7 @@ pub fn readonly_u8<'py>(
     name: &str,
     expected: &str,
 ) -> PyResult<PyReadonlyArrayDyn<'py, u8>> {
-    obj.extract::<PyReadonlyArrayDyn<'py, u8>>().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{name} must be a numpy uint8 array of shape {expected}, got {}",
-            describe(obj)
-        ))
-    })
+    readonly(obj, name, "uint8", expected)
 }
 
 /// Views a `(H, W)` or `(H, W, C)` uint8 array with `1 <= C <= 4` as `(H, W, C)`, zero-copy.
@@ -109,12 +126,7 @@ pub fn readonly_f64_2d<'py>(
     name: &str,
     expected: &str,
 ) -> PyResult<PyReadonlyArray2<'py, f64>> {
-    obj.extract::<PyReadonlyArray2<'py, f64>>().map_err(|_| {
-        PyTypeError::new_err(format!(
-            "{name} must be a numpy float64 array of shape {expected}, got {}",
-            describe(obj)
-        ))
-    })
+    readonly(obj, name, "float64", expected)
 }
 
 /// Rejects NaN and infinities, naming the first offending row.
@@ -140,6 +152,14 @@ pub fn points(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Point2<f64>>> 
             view.shape()
         )));
     }
+    // Fast path for C-contiguous input (the usual case): a flat pass, no ndarray iterators.
+    if let Some(flat) = view.as_slice() {
+        check_finite(flat.iter().copied(), name, 2)?;
+        return Ok(flat
+            .chunks_exact(2)
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect());
+    }
     check_finite(view.iter().copied(), name, 2)?;
     Ok(view
         .rows()
@@ -149,7 +169,12 @@ pub fn points(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<Point2<f64>>> 
 }
 
 /// Reads a finite `(R, C)` float64 array into row-major values, checking the shape.
-fn fixed_matrix(obj: &Bound<'_, PyAny>, name: &str, rows: usize, cols: usize) -> PyResult<Vec<f64>> {
+fn fixed_matrix(
+    obj: &Bound<'_, PyAny>,
+    name: &str,
+    rows: usize,
+    cols: usize,
+) -> PyResult<Vec<f64>> {
     let expected = format!("({rows}, {cols})");
     let array = readonly_f64_2d(obj, name, &expected)?;
     let view = array.as_array();
@@ -171,4 +196,80 @@ pub fn matrix3(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix3<f64>> {
 /// Reads a finite 4x4 float64 matrix.
 pub fn matrix4(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Matrix4<f64>> {
     Ok(Matrix4::from_row_slice(&fixed_matrix(obj, name, 4, 4)?))
+}
+
+/// Reads a `(K, M, 2)` float64 array of K polygons of M vertices (K may be 0) into K·M points in
+/// polygon order, with K and M. Finiteness is left to the caller, which can name the polygon.
+pub fn polygons(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<(Vec<Point2<f64>>, usize, usize)> {
+    let array = readonly::<f64, Ix3>(obj, name, "float64", "(K, M, 2)")?;
+    let view = array.as_array();
+    let (k, m, dims) = view.dim();
+    if dims != 2 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must have shape (K, M, 2), got {:?}",
+            view.shape()
+        )));
+    }
+    let vertices = match view.as_slice() {
+        Some(flat) => flat
+            .chunks_exact(2)
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect(),
+        None => view
+            .lanes(Axis(2))
+            .into_iter()
+            .map(|p| Point2::new(p[0], p[1]))
+            .collect(),
+    };
+    Ok((vertices, k, m))
+}
+
+/// Reads a 1-D float64 array (e.g. a distribution) into a `Vec`; values are left to the caller.
+pub fn vector_f64(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<Vec<f64>> {
+    let array = readonly::<f64, Ix1>(obj, name, "float64", "(N,)")?;
+    let view = array.as_array();
+    Ok(view.iter().copied().collect())
+}
+
+/// Reads an array of integer dtype `T` as `u64`, or `None` if `obj` is no such array.
+fn integer_array<T>(obj: &Bound<'_, PyAny>, name: &str) -> Option<PyResult<ArrayD<u64>>>
+where
+    T: Element + Copy + TryInto<u64> + std::fmt::Display,
+{
+    let array = obj.extract::<PyReadonlyArrayDyn<'_, T>>().ok()?;
+    let view = array.as_array();
+    let values = view
+        .iter()
+        .map(|&v| {
+            v.try_into().map_err(|_| {
+                PyValueError::new_err(format!("{name} must be non-negative, found {v}"))
+            })
+        })
+        .collect::<PyResult<Vec<u64>>>();
+    Some(values.and_then(|values| {
+        ArrayD::from_shape_vec(view.raw_dim(), values)
+            .map_err(|e| PyValueError::new_err(format!("{name}: {e}")))
+    }))
+}
+
+/// Reads a 2-D array of any integer dtype (e.g. saved counts) as `u64`, refusing negatives.
+pub fn counts_u64(obj: &Bound<'_, PyAny>, name: &str, expected: &str) -> PyResult<Array2<u64>> {
+    let counts = integer_array::<u64>(obj, name)
+        .or_else(|| integer_array::<i64>(obj, name))
+        .or_else(|| integer_array::<u32>(obj, name))
+        .or_else(|| integer_array::<i32>(obj, name))
+        .or_else(|| integer_array::<u16>(obj, name))
+        .or_else(|| integer_array::<i16>(obj, name))
+        .or_else(|| integer_array::<u8>(obj, name))
+        .or_else(|| integer_array::<i8>(obj, name))
+        .ok_or_else(|| {
+            PyTypeError::new_err(format!(
+                "{name} must be a numpy integer array (uint64) of shape {expected}, got {}",
+                describe(obj)
+            ))
+        })??;
+    let shape = counts.shape().to_vec();
+    counts.into_dimensionality::<Ix2>().map_err(|_| {
+        PyValueError::new_err(format!("{name} must have shape {expected}, got {shape:?}"))
+    })
 }

@@ -7,6 +7,7 @@ mod convert;
 mod errors;
 mod estimate;
 mod geometry;
+mod place;
 mod texture;
 
 use pyo3::prelude::*;
@@ -20,5 +21,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     texture::register(m)?;
     geometry::register(m)?;
     estimate::register(m)?;
+    place::register(m)?;
     Ok(())
 }

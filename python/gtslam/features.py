@@ -1,0 +1,230 @@
+"""ORB features on the floor: keypoints, descriptors and their floor points in the robot frame.
+
+This is the authors' ``ImageParser`` (method.md §2): the image is converted to gray, OpenCV's
+ORB detects keypoints and computes 32-byte descriptors with the paper's parameters, and each
+keypoint is projected to the floor through the camera (:meth:`gtslam.camera.Camera.ground_points`),
+so matched points give robot-to-robot transforms directly.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.errors import ConfigError
+
+if TYPE_CHECKING:
+    from gtslam.camera import Camera
+
+__all__ = ["PAPER_ORB", "Features", "OrbConfig", "extract_features"]
+
+_SCORE_TYPES = {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE}
+
+
+@dataclass(frozen=True, slots=True)
+class OrbConfig:
+    """Parameters of OpenCV's ORB, defaulting to the paper's values (method.md §2, §9).
+
+    Attributes
+    ----------
+    nfeatures : int
+        Most keypoints kept (>= 0).
+    scale_factor : float
+        Pyramid decimation ratio (> 1).
+    levels : int
+        Pyramid levels (> 0).
+    edge_threshold : int
+        Border in pixels where no keypoint is detected (> 0).
+    first_level : int
+        Pyramid level of the source image (0 <= first_level <= levels - 1).
+    wta_k : int
+        Points compared per descriptor element: 2, 3 or 4. Only 2 gives descriptors for which
+        Hamming distance is the right metric (what :mod:`gtslam.matching` uses).
+    score_type : {"harris", "fast"}
+        Keypoint ranking.
+    patch_size : int
+        Side of the oriented BRIEF patch in pixels (> 0). The paper's 36 differs from OpenCV's
+        31, so OpenCV uses its seeded random test pattern: a vocabulary must be trained with the
+        same setting.
+    fast_threshold : int
+        FAST corner threshold (> 0).
+    """
+
+    nfeatures: int = 1000
+    scale_factor: float = 1.75
+    levels: int = 2
+    edge_threshold: int = 31
+    first_level: int = 0
+    wta_k: int = 2
+    score_type: Literal["harris", "fast"] = "harris"
+    patch_size: int = 36
+    fast_threshold: int = 12
+
+    def __post_init__(self) -> None:
+        integers = (
+            "nfeatures",
+            "levels",
+            "edge_threshold",
+            "first_level",
+            "wta_k",
+            "patch_size",
+            "fast_threshold",
+        )
+        for name in integers:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                raise ConfigError(f"orb.{name} must be an integer, got {value!r}")
+        if isinstance(self.scale_factor, bool) or not isinstance(
+            self.scale_factor, int | float | np.floating | np.integer
+        ):
+            raise ConfigError(f"orb.scale_factor must be a number, got {self.scale_factor!r}")
+        checks = (
+            (self.nfeatures >= 0, "nfeatures must be >= 0"),
+            (self.scale_factor > 1.0, "scale_factor must be > 1"),
+            (self.levels > 0, "levels must be > 0"),
+            (self.edge_threshold > 0, "edge_threshold must be > 0"),
+            (self.first_level >= 0, "first_level must be >= 0"),
+            (self.first_level <= self.levels - 1, "first_level must be <= levels - 1"),
+            (self.wta_k in (2, 3, 4), "wta_k must be 2, 3 or 4"),
+            (self.patch_size > 0, "patch_size must be > 0"),
+            (self.fast_threshold > 0, "fast_threshold must be > 0"),
+            (self.score_type in _SCORE_TYPES, 'score_type must be "harris" or "fast"'),
+        )
+        for ok, message in checks:
+            if not ok:
+                raise ConfigError(f"orb.{message}, got {self}")
+
+    def create(self) -> Any:
+        """A new ``cv2.ORB`` with these parameters."""
+        return cv2.ORB.create(
+            nfeatures=int(self.nfeatures),
+            scaleFactor=float(self.scale_factor),
+            nlevels=int(self.levels),
+            edgeThreshold=int(self.edge_threshold),
+            firstLevel=int(self.first_level),
+            WTA_K=int(self.wta_k),
+            scoreType=_SCORE_TYPES[self.score_type],
+            patchSize=int(self.patch_size),
+            fastThreshold=int(self.fast_threshold),
+        )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Features:
+    """The ORB features of one image; arrays are read-only and row-aligned.
+
+    Attributes
+    ----------
+    points : ndarray of float64, shape (N, 2)
+        Floor point of each keypoint in the robot frame, metres.
+    descriptors : ndarray of uint8, shape (N, 32)
+        ORB descriptor of each keypoint.
+    keypoints_px : ndarray of float64, shape (N, 2)
+        Keypoint (u, v) in level-0 pixel coordinates.
+    """
+
+    points: NDArray[np.float64]
+    descriptors: NDArray[np.uint8]
+    keypoints_px: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.points.shape[0])
+
+
+#: The paper's ORB parameters (the defaults of :class:`OrbConfig`).
+PAPER_ORB = OrbConfig()
+
+# ORB objects are cached per configuration and per thread: OpenCV does not promise that one
+# detector may run in several threads at once.
+_detectors = threading.local()
+
+
+def _detector(orb: OrbConfig) -> Any:
+    cache: dict[OrbConfig, Any] | None = getattr(_detectors, "cache", None)
+    if cache is None:
+        cache = _detectors.cache = {}
+    detector = cache.get(orb)
+    if detector is None:
+        detector = cache[orb] = orb.create()
+    return detector
+
+
+def _gray(image: Any, camera: Camera) -> NDArray[np.uint8]:
+    """The gray version of a BGR (H, W, 3) or gray (H, W) / (H, W, 1) uint8 image."""
+    if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
+        kind = f"dtype {image.dtype}" if isinstance(image, np.ndarray) else type(image).__name__
+        raise TypeError(
+            f"image must be a numpy uint8 array of shape (H, W) or (H, W, 3) (BGR), got {kind}"
+        )
+    if image.ndim == 3 and image.shape[2] == 1:
+        image = image[:, :, 0]
+    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
+        raise ValueError(
+            f"image must have shape (H, W) or (H, W, 3) (BGR), got shape {image.shape}"
+        )
+    if image.shape[:2] != (camera.height, camera.width):
+        raise ValueError(
+            f"image is {image.shape[1]}x{image.shape[0]} pixels but the camera is calibrated "
+            f"for {camera.width}x{camera.height}"
+        )
+    contiguous: NDArray[np.uint8] = np.ascontiguousarray(image)
+    if contiguous.ndim == 3:
+        return np.asarray(cv2.cvtColor(contiguous, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
+    return contiguous
+
+
+def _read_only(array: NDArray[Any]) -> NDArray[Any]:
+    array.setflags(write=False)
+    return array
+
+
+def extract_features(
+    image: NDArray[np.uint8],
+    camera: Camera,
+    orb: OrbConfig = PAPER_ORB,
+    mode: Literal["exact", "paper"] = "exact",
+) -> Features:
+    """Detect ORB keypoints in an image and project them to the floor.
+
+    Parameters
+    ----------
+    image : ndarray of uint8, shape (H, W, 3) or (H, W)
+        A BGR image as ``cv2.imread`` returns it, or a gray one; its size must match the
+        camera's. Any strides.
+    camera : Camera
+        The calibrated floor camera that took the image.
+    orb : OrbConfig
+        ORB parameters; the paper's by default.
+    mode : {"exact", "paper"}
+        Floor projection: exact ray-plane intersection, or the authors' depth = camera-height
+        approximation (see :func:`gtslam.geometry.ground_points`).
+
+    Returns
+    -------
+    Features
+        Floor points (robot frame, metres), descriptors and pixel keypoints, N rows each
+        (N = 0 when the image has no corners).
+
+    Raises
+    ------
+    TypeError
+        The image is not a uint8 array.
+    ValueError
+        The image shape is not (H, W) or (H, W, 3), or its size differs from the camera's.
+    """
+    gray = _gray(image, camera)
+    keypoints, descriptors = _detector(orb).detectAndCompute(gray, None)
+    pixels = np.array([kp.pt for kp in keypoints], dtype=np.float64).reshape(-1, 2)
+    if descriptors is None:
+        descriptors = np.empty((0, 32), dtype=np.uint8)
+    points = camera.ground_points(pixels, mode)
+    return Features(
+        points=_read_only(np.ascontiguousarray(points, dtype=np.float64)),
+        descriptors=_read_only(np.ascontiguousarray(descriptors, dtype=np.uint8)),
+        keypoints_px=_read_only(pixels),
+    )

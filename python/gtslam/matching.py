@@ -1,0 +1,134 @@
+"""Descriptor matching with Lowe's ratio test, as the authors' ``KeypointMatcher`` (method.md §3).
+
+The default is exact brute-force Hamming kNN (k = 2), deterministic; ``method="flann"``
+reproduces the authors' published 1.0.2 matcher for comparison only: FLANN's randomised
+KD-trees over the descriptors cast to float32 (so L2 over the 32 byte values, not Hamming),
+approximate and not deterministic. Matching is one-directional: no cross-check, several query
+descriptors may match the same train descriptor.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.features import Features
+
+__all__ = ["Matches", "match_features"]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Matches:
+    """Matches between a query and a train descriptor set, in query order.
+
+    Attributes
+    ----------
+    query_idx, train_idx : ndarray of intp, shape (M,)
+        Row of each match in the query and train sets (query_idx increasing).
+    distances : ndarray of float64, shape (M,)
+        Distance to the best train descriptor: Hamming bits, or L2 for ``method="flann"``.
+    """
+
+    query_idx: NDArray[np.intp]
+    train_idx: NDArray[np.intp]
+    distances: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.query_idx.shape[0])
+
+    def points(
+        self, query: Features, train: Features
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The matched floor points ``(query.points[query_idx], train.points[train_idx])``,
+        ready for :func:`gtslam.estimate_transform` (``points_a`` = query)."""
+        return query.points[self.query_idx], train.points[self.train_idx]
+
+
+def _descriptors(value: Features | NDArray[np.uint8], name: str) -> NDArray[np.uint8]:
+    array = value.descriptors if isinstance(value, Features) else value
+    if not isinstance(array, np.ndarray) or array.dtype != np.uint8:
+        kind = f"dtype {array.dtype}" if isinstance(array, np.ndarray) else type(array).__name__
+        raise TypeError(f"{name} must be Features or a uint8 array of shape (N, 32), got {kind}")
+    if array.ndim != 2 or array.shape[1] != 32:
+        raise ValueError(f"{name} descriptors must have shape (N, 32), got {array.shape}")
+    return np.ascontiguousarray(array)
+
+
+def _bruteforce(
+    query: NDArray[np.uint8], train: NDArray[np.uint8]
+) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Two nearest train rows per query row by Hamming distance (ties: lower index first).
+
+    ``cv2.batchDistance`` is the kernel behind ``BFMatcher(NORM_HAMMING).knnMatch`` and returns
+    the same neighbours as arrays, without building a DMatch object per match.
+    """
+    distances, indices = cv2.batchDistance(query, train, dtype=-1, normType=cv2.NORM_HAMMING, K=2)
+    return distances.astype(np.float64), indices.astype(np.intp)
+
+
+def _flann(query: NDArray[np.uint8], train: NDArray[np.uint8]) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Two approximate nearest train rows per query row: a default ``cv2.FlannBasedMatcher``
+    (4 randomised KD-trees, 32 checks) over float32 descriptors, index rebuilt per call."""
+    pairs = cv2.FlannBasedMatcher().knnMatch(
+        query.astype(np.float32), train.astype(np.float32), k=2
+    )
+    distances = np.array([[m.distance for m in pair] for pair in pairs], dtype=np.float64)
+    indices = np.array([[m.trainIdx for m in pair] for pair in pairs], dtype=np.intp)
+    return distances.reshape(-1, 2), indices.reshape(-1, 2)
+
+
+def match_features(
+    query: Features | NDArray[np.uint8],
+    train: Features | NDArray[np.uint8],
+    ratio: float = 0.5,
+    method: Literal["bruteforce", "flann"] = "bruteforce",
+) -> Matches:
+    """Match each query descriptor to its nearest train descriptor, keeping distinct ones.
+
+    A query descriptor is matched when its nearest train descriptor is strictly closer than
+    ``ratio`` times the second nearest (``d1 < ratio * d2``; the paper uses 0.5). With fewer
+    than two train descriptors the test is undefined and nothing is matched (the authors' code
+    reads out of bounds there).
+
+    Parameters
+    ----------
+    query, train : Features or ndarray of uint8, shape (N, 32)
+        The descriptor sets; the query is the current frame.
+    ratio : float
+        Lowe ratio in [0, 1].
+    method : {"bruteforce", "flann"}
+        Exact Hamming kNN (deterministic; the default and what gtslam uses), or the authors'
+        published FLANN-on-float matcher (approximate, randomised; for comparison only).
+
+    Returns
+    -------
+    Matches
+        In query order.
+
+    Raises
+    ------
+    TypeError
+        Descriptors are not uint8.
+    ValueError
+        A shape is not (N, 32), ``ratio`` is outside [0, 1] or ``method`` is unknown.
+    """
+    q = _descriptors(query, "query")
+    t = _descriptors(train, "train")
+    if not 0.0 <= ratio <= 1.0:
+        raise ValueError(f"ratio must be in [0, 1], got {ratio}")
+    if method not in ("bruteforce", "flann"):
+        raise ValueError(f'method must be "bruteforce" or "flann", got {method!r}')
+    if len(q) == 0 or len(t) < 2:
+        empty = np.empty(0, dtype=np.intp)
+        return Matches(empty, empty.copy(), np.empty(0, dtype=np.float64))
+    distances, indices = (_bruteforce if method == "bruteforce" else _flann)(q, t)
+    keep = distances[:, 0] < ratio * distances[:, 1]
+    return Matches(
+        query_idx=np.flatnonzero(keep).astype(np.intp),
+        train_idx=indices[keep, 0],
+        distances=distances[keep, 0],
+    )
