@@ -5,6 +5,26 @@ from typing import Literal, final
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = [
+    "EstimationError",
+    "FormatError",
+    "GtslamError",
+    "HistogramAccumulator",
+    "PlaceDatabase",
+    "RobustEstimate",
+    "Vocabulary",
+    "__version__",
+    "estimate_transform",
+    "footprint",
+    "ground_points",
+    "histograms",
+    "jih_score",
+    "kl_divergence",
+    "kld_score",
+    "overlap_area",
+    "overlap_areas",
+]
+
 __version__: str
 
 class GtslamError(Exception): ...
