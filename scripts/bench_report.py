@@ -47,7 +47,7 @@ def main(argv: list[str]) -> int:
         ours = [v for n, v in rows.items() if is_gtslam(n)]
         reference = min(ours) if ours else None
         for name, median in sorted(rows.items(), key=lambda item: item[1]):
-            ratio = f"{median / reference:.2f}×" if reference else "—"
+            ratio = f"{median / reference:.2f}x" if reference else "—"
             print(f"| {group} | `{name}` | {median * 1e6:,.1f} µs | {ratio} |")
     return 0
 
