@@ -1,0 +1,143 @@
+"""``gtslam evaluate DATASET --out REPORT``: the paper's evaluation (method.md §7) in one command.
+
+Runs the chosen methods (in ``--jobs`` worker processes), then writes ``metrics.json`` and the
+Table I-shaped ``table.md``, trajectory maps, labelled loop candidates with confusion matrices,
+KLD wear maps, the serial timing profile for both back ends, and ``report.md`` tying them
+together.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+from typing import TYPE_CHECKING
+
+from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES
+
+if TYPE_CHECKING:
+    from gtslam.evaluation.pipeline import EvaluationOptions
+
+log = logging.getLogger(__name__)
+
+
+def method_list(text: str) -> tuple[str, ...]:
+    """``all`` or comma-separated method names (argparse type)."""
+    if text == "all":
+        return METHOD_CHOICES
+    if text == "none":
+        return ()
+    methods = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
+    unknown = [m for m in methods if m not in METHOD_CHOICES]
+    if unknown or not methods:
+        raise argparse.ArgumentTypeError(
+            f"unknown method(s) {', '.join(unknown) or text!r}; choose all or from "
+            f"{', '.join(METHOD_CHOICES)}"
+        )
+    return methods
+
+
+def positive_float(text: str) -> float:
+    """A positive finite number (argparse type)."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return value
+
+
+def positive(text: str) -> int:
+    """A positive integer (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
+
+
+def add_options(parser: argparse.ArgumentParser) -> None:
+    """The options ``evaluate`` and ``demo`` share."""
+    parser.add_argument(
+        "--jobs", type=positive, default=1, help="worker processes for the runs (default: 1)"
+    )
+    parser.add_argument(
+        "--timing-repeats",
+        type=positive,
+        default=1,
+        metavar="R",
+        help="instances averaged per timing data point (the paper used 10; default: 1)",
+    )
+    parser.add_argument(
+        "--timing-methods",
+        type=method_list,
+        metavar="M",
+        help="methods to time: all, none or m1,m2 (default: every evaluated method)",
+    )
+    parser.add_argument(
+        "--wear-cell",
+        type=positive_float,
+        default=0.25,
+        metavar="METRES",
+        help="cell size of the floor wear map (default: 0.25)",
+    )
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
+
+
+def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Register the ``evaluate`` subcommand."""
+    parser = subparsers.add_parser(
+        "evaluate",
+        help="reproduce the paper's evaluation: accuracy table, maps, loops, wear, timing",
+        description=(
+            "Run methods over DATASET and write to REPORT: each method's run files, "
+            "metrics.json and table.md (RMSE as the paper's Table I), trajectory maps, loop "
+            "candidates labelled by ground truth with confusion matrices, KLD wear maps, the "
+            "timing profile for both back ends (measured serially) and report.md."
+        ),
+    )
+    parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
+    parser.add_argument(
+        "--methods",
+        type=method_list,
+        default=METHOD_CHOICES,
+        metavar="M",
+        help="all (default) or a comma-separated list of methods",
+    )
+    parser.add_argument(
+        "--profile",
+        choices=(*PROFILE_CHOICES, "both"),
+        default="default",
+        help="parameter profile; both names results <method>@<profile> (default: default)",
+    )
+    parser.add_argument("--out", required=True, metavar="REPORT", help="report directory")
+    add_options(parser)
+    parser.set_defaults(run=run)
+
+
+def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> EvaluationOptions:
+    """The evaluation options of parsed arguments."""
+    from gtslam.evaluation.pipeline import EvaluationOptions
+
+    profile = getattr(args, "profile", "default")
+    return EvaluationOptions(
+        methods=methods,
+        profiles=PROFILE_CHOICES if profile == "both" else (profile,),
+        jobs=args.jobs,
+        timing_repeats=args.timing_repeats,
+        timing_methods=args.timing_methods,
+        wear_cell_m=args.wear_cell,
+        progress=not args.no_progress,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate and write the report."""
+    from gtslam.evaluation.pipeline import evaluate
+
+    report = evaluate(args.dataset, args.out, options_from(args, args.methods))
+    log.info("wrote %s", report)
+    return 0

@@ -1,0 +1,92 @@
+"""Accuracy of the runs (method.md §7.1): ``metrics.json`` and the Table I-shaped Markdown table.
+
+Each session is scored with its end-of-session estimates (the paper's metric), pooled over all
+frames of all sessions with no alignment (:mod:`gtslam.metrics`); per-session RMSE and the RMSE
+of the final graph (after the last session, method.md §8.1 item 3) are extra columns.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.evaluation.names import label
+from gtslam.evaluation.rundata import RunData
+from gtslam.metrics import orientation_rmse_deg, position_rmse_m
+
+__all__ = ["ORIENTATION_DIGITS", "POSITION_DIGITS", "markdown_table", "metrics", "rmse"]
+
+#: Decimals of the Markdown table: position [m] and orientation [deg].
+POSITION_DIGITS = 4
+ORIENTATION_DIGITS = 3
+
+Poses = Mapping[int, NDArray[np.float64]]
+
+
+def rmse(estimates: Poses, truth: Poses) -> dict[str, float]:
+    """Pooled position RMSE [m] and orientation RMSE [deg] of ``estimates`` against ``truth``.
+
+    Raises
+    ------
+    ValueError
+        A session of ``truth`` has no estimates, a different number of them, or a frame whose
+        estimate is missing (NaN).
+    """
+    for session, poses in estimates.items():
+        missing = np.flatnonzero(~np.isfinite(np.asarray(poses, dtype=np.float64)).all(axis=-1))
+        if missing.size:
+            raise ValueError(f"session {session}: frame {missing[0]} has no estimate")
+    return {
+        "position_rmse_m": position_rmse_m(estimates, truth),
+        "orientation_rmse_deg": orientation_rmse_deg(estimates, truth),
+    }
+
+
+def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
+    """The ``metrics.json`` document: pooled snapshot RMSE per run, per-session snapshot RMSE
+    (keyed by the session number as text) and final-graph RMSE."""
+    document: dict[str, Any] = {
+        "position_rmse_m": {},
+        "orientation_rmse_deg": {},
+        "per_session": {},
+        "final_graph": {},
+    }
+    for run in runs:
+        pooled = rmse(run.snapshots, truth)
+        document["position_rmse_m"][run.name] = pooled["position_rmse_m"]
+        document["orientation_rmse_deg"][run.name] = pooled["orientation_rmse_deg"]
+        document["per_session"][run.name] = {
+            str(s): rmse({s: run.snapshots.get(s, np.empty((0, 3)))}, {s: truth[s]})
+            for s in sorted(truth)
+        }
+        document["final_graph"][run.name] = rmse(run.final, truth)
+    return document
+
+
+def _pair(scores: Mapping[str, float]) -> str:
+    position = scores["position_rmse_m"]
+    orientation = scores["orientation_rmse_deg"]
+    return f"{position:.{POSITION_DIGITS}f} / {orientation:.{ORIENTATION_DIGITS}f}"
+
+
+def markdown_table(document: Mapping[str, Any]) -> str:
+    """The accuracy table: one row per run, the paper's two columns, then per-session and
+    final-graph ``position / orientation`` pairs."""
+    names = list(document["position_rmse_m"])
+    sessions = list(next(iter(document["per_session"].values()), {}))
+    header = ["Method", "Position RMSE [m]", "Orientation RMSE [deg]"]
+    header += [f"Session {s} [m / deg]" for s in sessions] + ["Final graph [m / deg]"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
+    for name in names:
+        cells = [
+            label(name, table=True),
+            f"{document['position_rmse_m'][name]:.{POSITION_DIGITS}f}",
+            f"{document['orientation_rmse_deg'][name]:.{ORIENTATION_DIGITS}f}",
+        ]
+        cells += [_pair(document["per_session"][name][s]) for s in sessions]
+        cells.append(_pair(document["final_graph"][name]))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,152 @@
+"""``gtslam evaluate`` end to end: run the methods, then score, plot, time and report."""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.config import METHODS, PROFILES, Config
+from gtslam.dataset import Dataset
+from gtslam.evaluation import paths, plots
+from gtslam.evaluation.accuracy import markdown_table, metrics
+from gtslam.evaluation.analysis import KLD_METHODS, analyse_loops, analyse_wear, draw_maps
+from gtslam.evaluation.names import label, result_name
+from gtslam.evaluation.report import write_report
+from gtslam.evaluation.rundata import RunData, ground_truth
+from gtslam.evaluation.runs import prepare_vocabularies, run_all
+from gtslam.evaluation.timing import TIMING_COLUMNS, time_per_frame
+from gtslam.place import Vocabulary
+from gtslam.runner import write_csv
+
+__all__ = ["BACKENDS", "EvaluationOptions", "evaluate"]
+
+log = logging.getLogger(__name__)
+
+#: The back ends the timing profile compares.
+BACKENDS = ("isam2", "batch")
+
+
+@dataclass(frozen=True, slots=True)
+class EvaluationOptions:
+    """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, ``jobs`` worker processes,
+    the timing profile of ``timing_methods`` (``None``: every evaluated method; empty: none)
+    with ``timing_repeats`` instances per data point, and the wear-map cell size [m]."""
+
+    methods: tuple[str, ...] = METHODS
+    profiles: tuple[str, ...] = ("default",)
+    jobs: int = 1
+    timing_repeats: int = 1
+    timing_methods: tuple[str, ...] | None = None
+    wear_cell_m: float = 0.25
+    progress: bool = True
+
+    def __post_init__(self) -> None:
+        unknown = [m for m in (*self.methods, *(self.timing_methods or ())) if m not in METHODS]
+        if unknown or not self.methods:
+            raise ValueError(f"methods must be among {', '.join(METHODS)}, got {unknown}")
+        if not self.profiles or any(p not in PROFILES for p in self.profiles):
+            raise ValueError(f"profiles must be among {', '.join(PROFILES)}: {self.profiles}")
+        if not self.wear_cell_m > 0:
+            raise ValueError(f"wear_cell_m must be positive, got {self.wear_cell_m!r}")
+        for name, value in (("jobs", self.jobs), ("timing_repeats", self.timing_repeats)):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive integer, got {value!r}")
+
+
+def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptions) -> Path:
+    """Evaluate ``options`` on the dataset and write the report into ``out``; returns the path
+    of ``report.md``."""
+    from tqdm import tqdm
+
+    dataset = Dataset.open(dataset_path)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    both = len(options.profiles) > 1
+    configs = {
+        result_name(method, profile, both): Config.for_profile(profile, method)
+        for profile in options.profiles
+        for method in options.methods
+    }
+    vocabularies = prepare_vocabularies(dataset, configs, out, options.progress)
+    run_all(dataset, configs, vocabularies, out, options.jobs, options.progress)
+    runs = [RunData.read(out / name) for name in configs]
+    truth = ground_truth(dataset)
+
+    document = metrics(runs, truth)
+    (out / paths.METRICS_JSON).write_text(json.dumps(document, indent=2) + "\n", "utf-8")
+    table = markdown_table(document)
+    (out / paths.TABLE_MD).write_text(table, encoding="utf-8")
+
+    plots.ground_truth_overview(truth, out / paths.GROUND_TRUTH_PNG)
+    loops: dict[str, Any] = {}
+    wear: dict[str, Any] = {}
+    for run in tqdm(runs, desc="figures", unit="run", disable=not options.progress):
+        draw_maps(run, truth, out)
+        loops[run.name] = analyse_loops(run, truth, dataset.camera, out)
+        if run.method in KLD_METHODS and len(truth) > 1:
+            wear[run.name] = analyse_wear(run, truth, dataset.camera, out, options.wear_cell_m)
+    closing = {
+        label(r.name): np.array(loops[r.name]["confusion"]) for r in runs if r.method != "odometry"
+    }
+    if closing:
+        plots.confusion_figure(
+            closing, "Loop candidates by ground truth and decision", out / paths.CONFUSION_PNG
+        )
+    (out / paths.LOOPS_JSON).write_text(json.dumps(loops, indent=2) + "\n", "utf-8")
+
+    timed = [
+        r for r in runs if options.timing_methods is None or r.method in options.timing_methods
+    ]
+    timing = _timing(dataset, timed, vocabularies, options, out)
+    write_report(out, dataset, runs, table, loops, wear, timing, options)
+    return out / paths.REPORT_MD
+
+
+def _timing(
+    dataset: Dataset,
+    runs: Sequence[RunData],
+    vocabularies: dict[str, Path | None],
+    options: EvaluationOptions,
+    out: Path,
+) -> dict[str, dict[str, NDArray[np.float64]]]:
+    """The timing profile of ``runs`` for both back ends, serially; a run's own back end reuses
+    its ``times.csv`` when the runs were serial and ``timing_repeats == 1``."""
+    if not runs:
+        return {}
+    curves: dict[str, dict[str, NDArray[np.float64]]] = {b: {} for b in BACKENDS}
+    rows = []
+    for run in runs:
+        path = vocabularies[run.name]
+        vocabulary = None if path is None else Vocabulary.load(path)
+        for backend in BACKENDS:
+            reuse = options.jobs == 1 and options.timing_repeats == 1
+            if reuse and backend == run.config.backend.solver:
+                seconds = np.asarray(run.times["total_s"], dtype=np.float64)
+            else:
+                seconds = time_per_frame(
+                    dataset,
+                    run.config.with_solver(backend),
+                    vocabulary,
+                    options.timing_repeats,
+                    options.progress,
+                    desc=f"timing {run.name} {backend}",
+                )
+            curves[backend][label(run.name)] = seconds
+            rows += [
+                (run.name, backend, k, repr(float(s)), options.timing_repeats)
+                for k, s in enumerate(seconds, start=1)
+            ]
+    write_csv(out / paths.TIMING_CSV, TIMING_COLUMNS, rows)
+    plots.timing_figure(
+        curves,
+        f"Average processing time per frame ({options.timing_repeats} instance(s) per point)",
+        out / paths.TIMING_PNG,
+    )
+    return curves

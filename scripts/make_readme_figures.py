@@ -1,0 +1,55 @@
+"""Regenerate the README's evaluation results in ``docs/``: the accuracy table and two figures
+from ``gtslam evaluate`` on the small synthetic preset (seed 0, every method, default profile).
+
+Writes ``docs/evaluation_table.md``, ``docs/kld_trajectories.png`` (KLD's end-of-session
+estimates against ground truth) and ``docs/loop_confusion.png`` (every method's loop decisions
+against ground truth). Run ``python scripts/make_readme_figures.py`` (a few minutes); pass
+``--report DIR`` to reuse a finished report, e.g. ``gtslam demo``'s ``gtslam-demo/report``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import tempfile
+from pathlib import Path
+
+from gtslam.evaluation import paths
+from gtslam.evaluation.pipeline import EvaluationOptions, evaluate
+from gtslam.synthetic import generate_dataset
+
+#: Largest file size for a figure kept in the repository [bytes].
+MAX_BYTES = 300_000
+#: docs/ file name -> the report's file it copies.
+COPIES = {
+    "evaluation_table.md": paths.TABLE_MD,
+    "kld_trajectories.png": paths.maps_png("kld"),
+    "loop_confusion.png": paths.CONFUSION_PNG,
+}
+
+
+def main() -> None:
+    root = Path(__file__).resolve().parents[1]
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--docs", type=Path, default=root / "docs", help="output directory")
+    parser.add_argument("--report", type=Path, help="reuse this finished report directory")
+    parser.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    args = parser.parse_args()
+
+    with tempfile.TemporaryDirectory() as scratch:
+        report = args.report
+        if report is None:
+            data = generate_dataset(Path(scratch) / "data", "small", seed=0)
+            report = Path(scratch) / "report"
+            evaluate(data.root, report, EvaluationOptions(jobs=args.jobs, timing_methods=()))
+        args.docs.mkdir(parents=True, exist_ok=True)
+        for name, source in COPIES.items():
+            size = (report / source).stat().st_size
+            if size > MAX_BYTES:
+                raise SystemExit(f"{report / source} is {size} bytes (> {MAX_BYTES})")
+            shutil.copyfile(report / source, args.docs / name)
+            print(f"{args.docs / name} ({size // 1000} KB)")
+
+
+if __name__ == "__main__":
+    main()

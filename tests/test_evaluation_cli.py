@@ -1,0 +1,245 @@
+"""``gtslam demo`` and ``gtslam evaluate`` end to end on the tiny preset (every artefact and its
+content) and, with the ``small`` marker, ``evaluate`` on the small preset."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+from evo.tools import file_interface
+from gtslam import Dataset
+from gtslam.cli import main
+from gtslam.commands.run import METHOD_CHOICES
+from gtslam.evaluation import paths
+from gtslam.evaluation.loops import LABEL_COLUMNS
+from gtslam.evaluation.rundata import read_columns
+from gtslam.evaluation.timing import TIMING_COLUMNS
+from gtslam.evaluation.wear import GRID_COLUMNS
+from gtslam.runner import LOOP_COLUMNS
+from shapely.geometry import Polygon
+from test_evaluation import evo_rmse
+
+RUN_FILES = ("poses.csv", "poses_final.csv", "loops.csv", "times.csv", "config.toml")
+TIMED = ("kld", "odometry")
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    """Width and height from a PNG's IHDR chunk."""
+    data = path.read_bytes()[:24]
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", path
+    width, height = struct.unpack(">II", data[16:24])
+    return int(width), int(height)
+
+
+def assert_figure(path: Path) -> None:
+    assert path.is_file(), path
+    width, height = png_size(path)
+    assert 300 <= width <= 4000, (path, width)
+    assert 250 <= height <= 3000, (path, height)
+    assert path.stat().st_size > 5_000  # something was drawn
+
+
+@pytest.fixture(scope="module")
+def report(tiny_dataset: Dataset, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """``gtslam demo`` on the tiny preset (a DIR/data that exists is used as it is): every
+    method in the default profile, in two worker processes, two timed methods."""
+    out = tmp_path_factory.mktemp("demo")
+    (out / "data").symlink_to(tiny_dataset.root, target_is_directory=True)
+    argv = ["demo", "--out", str(out), "--jobs", "2", "--timing-methods", ",".join(TIMED)]
+    assert main([*argv, "--timing-repeats", "2", "--no-progress"]) == 0
+    return out / "report"
+
+
+def _truth(dataset: Dataset) -> dict[int, np.ndarray]:
+    return {s.session: s.poses() for s in dataset.sessions}
+
+
+def test_every_run_directory(report: Path, tiny_dataset: Dataset) -> None:
+    frames = tiny_dataset.frame_count
+    for method in METHOD_CHOICES:
+        directory = report / method
+        for name in (*RUN_FILES, "frames.csv"):
+            assert (directory / name).is_file(), directory / name
+        for name in ("poses.csv", "poses_final.csv", "times.csv", "frames.csv"):
+            assert len(read_columns(directory / name)["frame"]) == frames
+        for session in tiny_dataset.sessions:
+            assert (directory / f"poses_s{session.session}.tum").is_file()
+        assert_figure(report / paths.maps_png(method))
+    assert_figure(report / paths.GROUND_TRUTH_PNG)
+
+
+def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset) -> None:
+    document = json.loads((report / paths.METRICS_JSON).read_text())
+    assert set(document) == {
+        "position_rmse_m",
+        "orientation_rmse_deg",
+        "per_session",
+        "final_graph",
+    }
+    assert list(document["position_rmse_m"]) == list(METHOD_CHOICES)
+    truth = _truth(tiny_dataset)
+    sessions = [str(s) for s in truth]
+    for method in METHOD_CHOICES:
+        estimates = {
+            s: file_interface.read_tum_trajectory_file(report / method / f"poses_s{s}.tum")
+            for s in truth
+        }
+        # evo reads the TUM files: APE without alignment, pooled over all sessions
+        planar = {
+            s: np.column_stack(
+                [
+                    t.positions_xyz[:, :2],
+                    2 * np.arctan2(t.orientations_quat_wxyz[:, 3], t.orientations_quat_wxyz[:, 0]),
+                ]
+            )
+            for s, t in estimates.items()
+        }
+        position, orientation = evo_rmse(planar, truth)
+        assert document["position_rmse_m"][method] == pytest.approx(position, rel=1e-9)
+        assert document["orientation_rmse_deg"][method] == pytest.approx(orientation, rel=1e-9)
+        assert list(document["per_session"][method]) == sessions
+        for s in truth:
+            one = evo_rmse({s: planar[s]}, {s: truth[s]})
+            got = document["per_session"][method][str(s)]
+            assert (got["position_rmse_m"], got["orientation_rmse_deg"]) == pytest.approx(one)
+        final = read_columns(report / method / "poses_final.csv")
+        assert document["final_graph"][method]["position_rmse_m"] >= 0
+        assert len(final["x"]) == tiny_dataset.frame_count
+
+    table = (report / paths.TABLE_MD).read_text().splitlines()
+    assert len(table) == 2 + len(METHOD_CHOICES)
+    for method, line in zip(METHOD_CHOICES, table[2:], strict=True):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert float(cells[1]) == round(document["position_rmse_m"][method], 4)
+        assert float(cells[2]) == round(document["orientation_rmse_deg"][method], 3)
+        pairs = [tuple(map(float, c.split(" / "))) for c in cells[3:]]
+        expected = [document["per_session"][method][s] for s in sessions]
+        expected.append(document["final_graph"][method])
+        assert pairs == [
+            (round(e["position_rmse_m"], 4), round(e["orientation_rmse_deg"], 3)) for e in expected
+        ]
+
+
+def test_labelled_loops_and_confusion(report: Path, tiny_dataset: Dataset) -> None:
+    summary = json.loads((report / paths.LOOPS_JSON).read_text())
+    area = Polygon(tiny_dataset.camera.footprint()).area
+    for method in METHOD_CHOICES:
+        with (report / method / "loops.csv").open() as handle:
+            assert tuple(handle.readline().strip().split(",")) == (*LOOP_COLUMNS, *LABEL_COLUMNS)
+        loops = read_columns(report / method / "loops.csv")
+        entry = summary[method]
+        count = len(loops["frame"])
+        assert entry["candidates"] == count
+        assert entry["accepted"] == int(loops["accepted"].sum())
+        assert np.array(entry["confusion"]).sum() == count
+        assert set(loops["true_loop"]) <= {0, 1}
+        np.testing.assert_array_equal(loops["true_loop"], loops["true_overlap_m2"] > 0)
+        assert (loops["true_overlap_m2"] >= 0).all()
+        assert (loops["true_overlap_m2"] <= area * (1 + 1e-9)).all()
+        estimated = np.isfinite(loops["x"])
+        np.testing.assert_array_equal(np.isfinite(loops["err_m"]), estimated)
+        assert (loops["err_deg"][estimated] <= 180).all()
+        assert np.array(entry["session_matrix"]).sum() == entry["accepted"]
+        if method == "odometry":
+            assert count == 0
+            continue
+        assert_figure(report / paths.session_loops_png(method))
+        if method.startswith("kld"):
+            population = int(np.isfinite(loops["log10_lambda_max"]).sum())
+            for matrix in entry["authors"].values():
+                assert np.array(matrix).sum() == population
+            assert_figure(report / paths.kld_vs_original_png(method))
+            assert_figure(report / paths.position_error_png(method))
+    assert_figure(report / paths.CONFUSION_PNG)
+
+
+def test_wear_maps(report: Path, tiny_dataset: Dataset) -> None:
+    for method in ("kld", "kld-gray", "kld-overlap"):
+        assert_figure(report / paths.kld_heatmap_png(method))
+        assert_figure(report / paths.floor_wear_png(method))
+        with (report / paths.floor_wear_csv(method)).open() as handle:
+            assert tuple(handle.readline().strip().split(",")) == GRID_COLUMNS
+        cells = read_columns(report / paths.floor_wear_csv(method))
+        kld = read_columns(report / method / "frames.csv")
+        later = kld["session"] != tiny_dataset.sessions[0].session
+        assert cells["frames"].sum() == np.isfinite(kld["kld"][later]).sum()
+        np.testing.assert_allclose(cells["x_max_m"] - cells["x_min_m"], 0.25)
+        np.testing.assert_allclose(cells["y_max_m"] - cells["y_min_m"], 0.25)
+        assert (cells["mean_kld"] >= 0).all()
+        assert (cells["mean_kld"] <= cells["max_kld"]).all()
+        assert (kld["kld"][~later] == 0).all()
+
+
+def test_timing_profile(report: Path, tiny_dataset: Dataset) -> None:
+    timing = read_columns(report / paths.TIMING_CSV)
+    assert tuple(timing) == TIMING_COLUMNS
+    frames = tiny_dataset.frame_count
+    assert len(timing["mean_s"]) == len(TIMED) * 2 * frames
+    assert (timing["mean_s"] > 0).all()
+    assert (timing["mean_s"] < 10).all()
+    assert (timing["repeats"] == 2).all()
+    assert_figure(report / paths.TIMING_PNG)
+
+
+def test_report_links_every_figure(report: Path) -> None:
+    text = (report / paths.REPORT_MD).read_text()
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
+    assert len(links) >= 1 + 2 * len(METHOD_CHOICES)
+    for link in links:
+        assert (report / link).is_file(), link
+    assert (report / paths.TABLE_MD).read_text() in text
+    assert "## Timing" in text
+    assert "## Floor wear" in text
+
+
+def test_both_profiles_and_serial_timing_reuse(tiny_dataset: Dataset, tmp_path: Path) -> None:
+    argv = ["evaluate", str(tiny_dataset.root), "--out", str(tmp_path), "--methods", "kld"]
+    assert main([*argv, "--profile", "both", "--timing-methods", "all", "--no-progress"]) == 0
+    document = json.loads((tmp_path / paths.METRICS_JSON).read_text())
+    assert list(document["position_rmse_m"]) == ["kld@default", "kld@paper"]
+    timing = read_columns(tmp_path / paths.TIMING_CSV)
+    for name, own in (("kld@default", "isam2"), ("kld@paper", "batch")):
+        times = read_columns(tmp_path / name / "times.csv")["total_s"]
+        rows = (timing["name"] == name) & (timing["backend"] == own)
+        np.testing.assert_array_equal(timing["mean_s"][rows], times)  # serial runs: reused
+    assert "KLD [paper]" in (tmp_path / paths.TABLE_MD).read_text()
+
+
+def test_bad_arguments_are_usage_errors(tiny_dataset: Dataset, tmp_path: Path) -> None:
+    base = ["evaluate", str(tiny_dataset.root), "--out", str(tmp_path)]
+    for extra in (
+        ["--methods", "kld,nope"],
+        ["--jobs", "0"],
+        ["--timing-repeats", "x"],
+        ["--wear-cell", "-1"],
+    ):
+        with pytest.raises(SystemExit) as error:
+            main([*base, *extra])
+        assert error.value.code == 2
+
+
+@pytest.mark.small
+def test_evaluate_small_preset(small_dataset: Dataset, tmp_path: Path) -> None:
+    argv = ["evaluate", str(small_dataset.root), "--out", str(tmp_path)]
+    argv += ["--methods", "kld,original-single", "--jobs", "2", "--timing-methods", "none"]
+    assert main([*argv, "--no-progress"]) == 0
+    document = json.loads((tmp_path / paths.METRICS_JSON).read_text())
+    for method in ("kld", "original-single"):
+        assert 0 <= document["position_rmse_m"][method] < 1.0
+        assert math.isfinite(document["orientation_rmse_deg"][method])
+        assert_figure(tmp_path / paths.maps_png(method))
+    summary = json.loads((tmp_path / paths.LOOPS_JSON).read_text())["kld"]
+    (_, _), (_, true_positives) = summary["confusion"]
+    # the small preset revisits every session's path: KLD closes true loops, and labelling
+    # them against the ground truth must find them accurate (a wrong direction or frame
+    # convention in the labels would give errors of decimetres)
+    assert true_positives > 0
+    assert summary["accepted_true_median_err_m"] < 0.01
+    assert not (tmp_path / paths.TIMING_CSV).exists()
+    for name in (paths.kld_heatmap_png("kld"), paths.floor_wear_png("kld"), paths.REPORT_MD):
+        assert (tmp_path / name).is_file()
