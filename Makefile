@@ -36,7 +36,7 @@ test: lint rust-test py-test
 
 demo: venv
 	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e .
-	$(BIN)/gtslam synth demo-data --preset small --seed 0 --overwrite
+	$(BIN)/gtslam demo --out gtslam-demo
 
 bench: venv
 	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test]'
