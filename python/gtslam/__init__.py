@@ -12,7 +12,15 @@ from typing import TYPE_CHECKING, Any
 from gtslam._core import __version__
 from gtslam.camera import Camera
 from gtslam.dataset import Dataset, Frame, Session
-from gtslam.errors import ConfigError, DatasetError, EstimationError, FetchError, GtslamError
+from gtslam.errors import (
+    ConfigError,
+    DatasetError,
+    EstimationError,
+    FetchError,
+    FrameError,
+    GtslamError,
+    MapError,
+)
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.geometry import footprint, ground_points, overlap_area, overlap_areas
 from gtslam.place import FormatError, PlaceDatabase, Vocabulary
@@ -45,8 +53,10 @@ __all__ = [
     "FetchError",
     "FormatError",
     "Frame",
+    "FrameError",
     "GtslamError",
     "HistogramAccumulator",
+    "MapError",
     "PlaceDatabase",
     "RobustEstimate",
     "Session",

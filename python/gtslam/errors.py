@@ -9,7 +9,15 @@ from __future__ import annotations
 
 from gtslam._core import EstimationError, GtslamError
 
-__all__ = ["ConfigError", "DatasetError", "EstimationError", "FetchError", "GtslamError"]
+__all__ = [
+    "ConfigError",
+    "DatasetError",
+    "EstimationError",
+    "FetchError",
+    "FrameError",
+    "GtslamError",
+    "MapError",
+]
 
 
 class ConfigError(GtslamError):
@@ -22,3 +30,13 @@ class DatasetError(GtslamError):
 
 class FetchError(GtslamError):
     """A download failed: the Hub is unreachable, refuses access, or lacks the revision."""
+
+
+class MapError(GtslamError):
+    """A map file is missing, corrupt, of a newer format, locked by another writer, read-only,
+    or made with a different configuration or camera."""
+
+
+class FrameError(GtslamError, ValueError):
+    """An image or prior given to :meth:`gtslam.Slam.insert_frame` is unusable (wrong size or
+    shape, a non-finite prior); also a ``ValueError``, as every caller mistake."""

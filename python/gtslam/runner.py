@@ -10,20 +10,25 @@ ends (the paper's metric); :func:`write_outputs` writes ``poses.csv``, ``poses_f
 from __future__ import annotations
 
 import csv
+import logging
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Collection, Iterable, Sequence
 from dataclasses import dataclass
+from os import PathLike
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.config import Config
-from gtslam.dataset import Dataset
+from gtslam.dataset import Dataset, Session
+from gtslam.errors import DatasetError, MapError
 from gtslam.place import Vocabulary
 from gtslam.slam import FrameRecord, LoopRecord, Slam
 
-__all__ = ["RunResult", "run_dataset", "write_outputs"]
+__all__ = ["RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
+
+log = logging.getLogger(__name__)
 
 POSE_COLUMNS = ("session", "frame", "x", "y", "theta")
 LOOP_COLUMNS = (
@@ -72,34 +77,112 @@ def run_dataset(
     config: Config,
     vocabulary: Vocabulary | None,
     progress: bool = True,
+    sessions: Collection[int] | None = None,
+    map_path: str | PathLike[str] | None = None,
 ) -> RunResult:
-    """Run ``config``'s method over every session of ``dataset`` in order (progress bar)."""
+    """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar).
+
+    ``sessions`` chooses which of the dataset's session numbers to feed (default: all).
+    With ``map_path`` the run creates that map file, or continues it when it exists (its
+    configuration and camera must equal ``config`` and the dataset's; its own vocabulary is
+    used): sessions already complete in the map are refused, and the map's last session, when
+    chosen again, resumes from its first unstored frame (after a crash). The result then
+    covers every session the map holds.
+
+    Raises
+    ------
+    DatasetError
+        ``sessions`` names a session the dataset does not have.
+    MapError
+        The map file cannot be used (see :meth:`Slam.open`), or a chosen session is already
+        complete in it.
+    """
     from tqdm import tqdm
 
-    slam = Slam(config, dataset.camera, vocabulary)
-    snapshots: dict[int, NDArray[np.float64]] = {}
-    frame_index: list[tuple[int, int]] = []
-    with tqdm(
-        total=dataset.frame_count, desc=config.method, unit="frame", disable=not progress
-    ) as bar:
-        for session in dataset.sessions:
-            slam.new_session(session.session)
-            for position, frame in enumerate(session):
-                image = frame.image()
-                slam.insert_frame(image, frame.pose if position == 0 else None)
-                frame_index.append((session.session, frame.index))
-                bar.update()
-            snapshots[session.session] = slam.poses()[session.session]
-    return RunResult(
-        config, snapshots, slam.poses(), slam.loop_closures(), slam.frames(), frame_index
+    chosen = _chosen_sessions(dataset, sessions)
+    if map_path is None:
+        slam = Slam(config, dataset.camera, vocabulary)
+    elif Path(map_path).exists():
+        slam = Slam.open(map_path, config=config, camera=dataset.camera)
+    else:
+        slam = Slam.create(map_path, config, dataset.camera, vocabulary)
+    with slam:
+        snapshots = slam.restored_snapshots
+        stored = {key: len(value) for key, value in slam.poses().items()}
+        last = next(reversed(stored), None)
+        for session in chosen:
+            if session.session in stored and session.session != last:
+                raise MapError(f"session {session.session} is already in map {map_path}")
+        total = sum(len(s) - stored.get(s.session, 0) for s in chosen)
+        with tqdm(total=total, desc=config.method, unit="frame", disable=not progress) as bar:
+            for session in chosen:
+                start = stored.get(session.session, 0)
+                if session.session not in stored:
+                    slam.new_session(session.session)
+                for position in range(start, len(session)):
+                    frame = session[position]
+                    prior = frame.pose if position == 0 else None
+                    slam.insert_frame(frame.image(), prior, (session.session, frame.index))
+                    bar.update()
+                snapshots[session.session] = slam.poses()[session.session]
+        frames = slam.frames()
+        frame_index = [r.source or (r.session, r.index) for r in frames]
+        return RunResult(config, snapshots, slam.poses(), slam.loop_closures(), frames, frame_index)
+
+
+def _chosen_sessions(dataset: Dataset, sessions: Collection[int] | None) -> list[Session]:
+    if sessions is None:
+        return list(dataset.sessions)
+    numbers = [s.session for s in dataset.sessions]
+    unknown = sorted(set(sessions) - set(numbers))
+    if unknown:
+        raise DatasetError(f"{dataset.root} has no session {unknown} (it has {numbers})")
+    return [s for s in dataset.sessions if s.session in sessions]
+
+
+def dataset_vocabulary(
+    dataset: Dataset,
+    config: Config,
+    path: str | PathLike[str] | None = None,
+    progress: bool = True,
+) -> Vocabulary | None:
+    """The vocabulary of a run: ``path``, else the dataset's ``vocabulary.bow``, else one trained
+    now from the first session's images (``config.vocabulary``); ``None`` for ``odometry``."""
+    from tqdm import tqdm
+
+    from gtslam.features import extract_features
+
+    if config.method == "odometry":
+        return None
+    if path is not None:
+        return Vocabulary.load(path)
+    if dataset.vocabulary_path is not None:
+        return Vocabulary.load(dataset.vocabulary_path)
+    first = dataset.sessions[0]
+    settings = config.vocabulary
+    log.info(
+        "%s has no vocabulary.bow: training one (k=%d, L=%d) from session %d's %d images",
+        dataset.root,
+        settings.k,
+        settings.levels,
+        first.session,
+        len(first),
     )
+    descriptors = [
+        extract_features(
+            frame.image(), dataset.camera, config.orb, config.ground.projection
+        ).descriptors
+        for frame in tqdm(first, desc="vocabulary", unit="image", disable=not progress)
+    ]
+    return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
 
 
 def _number(value: float) -> str:
     return "" if math.isnan(value) else repr(float(value))
 
 
-def _write_csv(path: Path, columns: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Sequence[object]]) -> None:
+    """Write a CSV file: the header ``columns``, then ``rows``."""
     with path.open("w", newline="", encoding="utf-8") as handle:
         writer = csv.writer(handle, lineterminator="\n")
         writer.writerow(columns)
@@ -120,8 +203,8 @@ def _pose_rows(
 def write_outputs(out: Path, result: RunResult) -> None:
     """Write the run's files into directory ``out`` (created if missing)."""
     out.mkdir(parents=True, exist_ok=True)
-    _write_csv(out / "poses.csv", POSE_COLUMNS, _pose_rows(result.snapshots, result))
-    _write_csv(out / "poses_final.csv", POSE_COLUMNS, _pose_rows(result.final, result))
+    write_csv(out / "poses.csv", POSE_COLUMNS, _pose_rows(result.snapshots, result))
+    write_csv(out / "poses_final.csv", POSE_COLUMNS, _pose_rows(result.final, result))
     for session, array in result.snapshots.items():
         indices = [index for s, index in result.frame_index if s == session]
         lines = [
@@ -132,7 +215,7 @@ def write_outputs(out: Path, result: RunResult) -> None:
             "".join(line + "\n" for line in lines), encoding="utf-8"
         )
     where = result.frame_index
-    _write_csv(
+    write_csv(
         out / "loops.csv",
         LOOP_COLUMNS,
         (
@@ -150,7 +233,7 @@ def write_outputs(out: Path, result: RunResult) -> None:
             for loop in result.loops
         ),
     )
-    _write_csv(
+    write_csv(
         out / "times.csv",
         TIME_COLUMNS,
         (

@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from os import PathLike
 from time import perf_counter
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import cv2
 import gtsam
@@ -23,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gtslam.camera import Camera
 from gtslam.config import Config
-from gtslam.errors import EstimationError
+from gtslam.errors import EstimationError, FrameError, GtslamError, MapError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.features import Features, extract_features
 from gtslam.geometry import overlap_area
@@ -31,6 +32,9 @@ from gtslam.graph import PoseGraph, pose2
 from gtslam.matching import match_features
 from gtslam.place import PlaceDatabase, Vocabulary
 from gtslam.texture import HistogramAccumulator, jih_score, kld_score
+
+if TYPE_CHECKING:
+    from gtslam.mapstore import MapStore, StoredFrame
 
 __all__ = ["FrameRecord", "LoopRecord", "Slam", "StageTimes"]
 
@@ -61,7 +65,8 @@ class StageTimes:
 @dataclass(frozen=True, slots=True)
 class FrameRecord:
     """One inserted frame: global id, session, index in the session, odometry outcome, KLD
-    score (NaN for methods that do not compute it) and stage timings."""
+    score (NaN for methods that do not compute it), stage timings and the caller's
+    ``source`` ids of the frame (e.g. the dataset's session and frame index) if given."""
 
     frame: int
     session: int
@@ -69,6 +74,7 @@ class FrameRecord:
     odometry: OdometryStatus
     kld: float
     times: StageTimes
+    source: tuple[int, int] | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -124,6 +130,12 @@ class Slam:
     >>> slam = Slam(Config.default("kld"), camera)  # doctest: +SKIP
     >>> slam.new_session()  # doctest: +SKIP
     >>> frame_id = slam.insert_frame(image_bgr, prior=(0.0, 0.0, 0.0))  # doctest: +SKIP
+
+    Persistent maps
+    ---------------
+    :meth:`create` starts a map file and :meth:`open` reopens one (:mod:`gtslam.mapstore`):
+    every frame is durable once :meth:`insert_frame` returns, and a reopened map continues
+    exactly as one uninterrupted process would. Without a map file nothing is stored.
     """
 
     def __init__(
@@ -152,6 +164,147 @@ class Slam:
         self._loops: list[LoopRecord] = []
         self._baseline = HistogramAccumulator()
         self._baseline_session: int | None = None
+        self._store: MapStore | None = None
+        self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
+
+    # --- map files --------------------------------------------------------------------------
+
+    @classmethod
+    def create(
+        cls,
+        path: str | PathLike[str],
+        config: Config,
+        camera: Camera,
+        vocabulary: Vocabulary | None = None,
+        overwrite: bool = False,
+    ) -> Slam:
+        """A new, empty map stored in the SQLite file ``path`` (see :class:`Slam`).
+
+        Raises
+        ------
+        MapError
+            ``path`` exists (unless ``overwrite``), or another process writes it.
+        """
+        from gtslam.mapstore import MapStore, RecordingGraph
+
+        slam = cls(config, camera, vocabulary)
+        slam._graph = RecordingGraph(config.backend)
+        slam._store = MapStore.create(path, config, camera, vocabulary, overwrite)
+        return slam
+
+    @classmethod
+    def open(
+        cls,
+        path: str | PathLike[str],
+        readonly: bool = False,
+        config: Config | None = None,
+        camera: Camera | None = None,
+    ) -> Slam:
+        """Reopen the map file ``path`` with its stored configuration, camera and vocabulary.
+
+        Parameters
+        ----------
+        path : path
+            A map written by :meth:`create`.
+        readonly : bool
+            Only read the map (any number of readers may run beside its writer); inserting
+            raises :class:`MapError`.
+        config, camera : optional
+            When given, they must equal the map's (a map is never continued with different
+            settings).
+
+        Raises
+        ------
+        MapError
+            No such file, a corrupt or truncated file, a newer format version, a differing
+            ``config`` or ``camera``, or (unless ``readonly``) another process writes the map.
+        """
+        from gtslam.mapstore import MapStore, RecordingGraph
+
+        store = MapStore.open(path, readonly)
+        try:
+            if config is not None and config.to_toml() != store.config.to_toml():
+                raise MapError(
+                    f"{path} was made with a different configuration; use the map's own "
+                    "(Slam.open without config) or start a new map"
+                )
+            if camera is not None and camera != store.camera:
+                raise MapError(f"{path} was made with a different camera (K, T_RC or size)")
+            slam = cls(store.config, store.camera, store.vocabulary)
+            slam._graph = RecordingGraph(store.config.backend)
+            slam._replay(store)
+        except BaseException:
+            store.close()
+            raise
+        slam._store = store
+        return slam
+
+    def close(self) -> None:
+        """Close the map file (if any) and release its writer's lock; the in-memory map
+        stays readable."""
+        if self._store is not None:
+            self._store.close()
+            self._store = None
+
+    def __enter__(self) -> Slam:
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self.close()
+
+    @property
+    def restored_snapshots(self) -> dict[int, NDArray[np.float64]]:
+        """For a map reopened with :meth:`open`: each stored session's ``(N, 3)`` estimates as
+        they stood after its last stored frame (the paper's end-of-session metric)."""
+        return {key: value.copy() for key, value in self._restored_snapshots.items()}
+
+    def _replay(self, store: MapStore) -> None:
+        """Rebuild the map from the store's history through the same back-end updates."""
+        from gtslam.mapstore import StoredFrame
+
+        try:
+            for item in store.history():
+                if isinstance(item, StoredFrame):
+                    self._restore_frame(item)
+                else:
+                    self._snapshot_current()
+                    self.new_session(item)
+            self._snapshot_current()
+            if store.baseline is not None:
+                self._baseline_session = store.baseline[0]
+                self._baseline = HistogramAccumulator.from_counts(store.baseline[1])
+        except (ValueError, KeyError, RuntimeError, IndexError, TypeError, GtslamError) as error:
+            if isinstance(error, MapError):
+                raise
+            raise MapError(f"{store.path}: inconsistent map data ({error})") from error
+
+    def _snapshot_current(self) -> None:
+        if self._current is not None:
+            session = self._current.session_id
+            self._restored_snapshots[session] = self.poses()[session]
+
+    def _restore_frame(self, stored: StoredFrame) -> None:
+        record = stored.record
+        session = self._current
+        if session is None or session.session_id != record.session:
+            raise ValueError(f"frame {record.frame} is not in the current session")
+        if self._config.method == "jih":
+            if stored.gray is None:
+                raise ValueError(f"frame {record.frame} has no gray image")
+            self._grays.append(stored.gray)
+        self._features.append(stored.features)
+        self._add_to_database(record.frame)
+        for op in stored.ops:
+            op.apply(self._graph)
+        self._graph.drain()  # type: ignore[attr-defined]
+        session.frames.append(record.frame)
+        session.last_transform = pose2(stored.last_transform)
+        self._records.append(record)
+        self._loops.extend(stored.loops)
+
+    def _writable(self) -> None:
+        if self._store is not None and self._store.readonly:
+            raise MapError(f"{self._store.path} is open read-only")
 
     @property
     def config(self) -> Config:
@@ -175,10 +328,15 @@ class Slam:
         session_id = int(session_id)
         if session_id in self._sessions:
             raise ValueError(f"session {session_id} already exists")
+        self._writable()
         previous = self._current
+        vocabulary = self._vocabulary
         if previous is not None and previous.frames:
             self._end_session(previous)
         self._current = self._sessions[session_id] = _Session(session_id)
+        if self._store is not None:
+            trained = self._vocabulary if vocabulary is None else None
+            self._store.add_session(session_id, trained)
         return session_id
 
     def _end_session(self, session: _Session) -> None:
@@ -197,7 +355,7 @@ class Slam:
                     self._add_to_database(frame)
         if self._config.method == "original-many":
             self._finished[session.session_id] = self._graph.poses(session.frames)
-            self._graph = PoseGraph(self._config.backend)
+            self._graph = type(self._graph)(self._config.backend)
             self._new_database()
 
     def _new_database(self) -> None:
@@ -212,7 +370,10 @@ class Slam:
     # --- frames -----------------------------------------------------------------------------
 
     def insert_frame(
-        self, image_bgr: NDArray[np.uint8], prior: ArrayLike | gtsam.Pose2 | None = None
+        self,
+        image_bgr: NDArray[np.uint8],
+        prior: ArrayLike | gtsam.Pose2 | None = None,
+        source: tuple[int, int] | None = None,
     ) -> int:
         """Add the next image of the current session and return its global frame id.
 
@@ -225,22 +386,34 @@ class Slam:
             A pose of the robot in the world [m, rad], added as a prior with variance
             ``config.session.prior_variance`` (the paper's driver passes the ground truth for
             each session's first frame).
+        source : (int, int), optional
+            The caller's ids of the frame (``gtslam run`` passes the dataset's session and
+            frame index), kept in :meth:`frames` and in the map file.
 
         Raises
         ------
         TypeError
             The image is not a uint8 array.
-        ValueError
-            The image has the wrong shape or size, or the prior is not three finite numbers.
+        FrameError
+            The image has the wrong shape or size, or the prior is not three finite numbers
+            (a :class:`GtslamError` and a ``ValueError``); nothing is inserted or stored.
+        MapError
+            The map file is read-only or cannot be written.
         """
         start = perf_counter()
         times = StageTimes()
-        prior_pose = None if prior is None else pose2(prior)
-        if self._config.method in ("kld", "kld-overlap"):
-            _check_color(image_bgr)
-        features = extract_features(
-            image_bgr, self._camera, self._config.orb, self._config.ground.projection
-        )
+        self._writable()
+        try:
+            prior_pose = None if prior is None else pose2(prior)
+            if source is not None:
+                source = (int(source[0]), int(source[1]))
+            if self._config.method in ("kld", "kld-overlap"):
+                _check_color(image_bgr)
+            features = extract_features(
+                image_bgr, self._camera, self._config.orb, self._config.ground.projection
+            )
+        except ValueError as error:
+            raise FrameError(str(error)) from error
         if self._current is None:
             self.new_session()
         assert self._current is not None
@@ -252,6 +425,7 @@ class Slam:
             self._grays.append(_encode_gray(image_bgr))
         times.features_s = perf_counter() - start
 
+        loops_before = len(self._loops)
         tick = perf_counter()
         self._add_to_database(frame)
         times.place_s += perf_counter() - tick
@@ -272,8 +446,31 @@ class Slam:
         self._timed_optimize(times)
         times.total_s = perf_counter() - start
         index = len(session.frames) - 1
-        self._records.append(FrameRecord(frame, session.session_id, index, status, kld, times))
+        record = FrameRecord(frame, session.session_id, index, status, kld, times, source)
+        self._records.append(record)
+        if self._store is not None:
+            self._store_frame(record, loops_before)
         return frame
+
+    def _store_frame(self, record: FrameRecord, loops_before: int) -> None:
+        from gtslam.mapstore import RecordingGraph, StoredFrame
+
+        assert self._current is not None
+        assert isinstance(self._graph, RecordingGraph)
+        pose = self._graph.pose(record.frame)
+        last = self._current.last_transform
+        in_baseline = record.session == self._baseline_session
+        stored = StoredFrame(
+            record,
+            self._features[record.frame],
+            (pose.x(), pose.y(), pose.theta()),
+            (last.x(), last.y(), last.theta()),
+            tuple(self._loops[loops_before:]),
+            tuple(self._graph.drain()),
+            self._grays[record.frame] if self._config.method == "jih" else None,
+            self._baseline.counts() if in_baseline and not math.isnan(record.kld) else None,
+        )
+        self._store.add_frame(stored)  # type: ignore[union-attr]
 
     def _timed_optimize(self, times: StageTimes) -> None:
         tick = perf_counter()

@@ -4,6 +4,10 @@ Feeds the sessions as the paper's driver does (method.md §6.1): a ground-truth 
 session's first frame, and a snapshot of each session's estimates when it ends. Writes
 ``poses.csv`` (the snapshots), ``poses_final.csv`` (after the last session), ``poses_s{K}.tum``
 per session, ``loops.csv``, ``times.csv`` and ``config.toml`` to DIR.
+
+``--sessions 0,1`` feeds only those sessions; ``--map MAP.db`` keeps the map in a file
+(:mod:`gtslam.mapstore`) and continues it on the next run, so ``--sessions 0,1 --map m.db``
+then ``--sessions 2 --map m.db`` ends with the poses of ``--sessions 0,1,2``.
 """
 
 from __future__ import annotations
@@ -58,6 +62,18 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="bag-of-words vocabulary (default: the dataset's vocabulary.bow; without one, a "
         "vocabulary is trained from the first session's images before the run)",
     )
+    parser.add_argument(
+        "--map",
+        metavar="MAP.db",
+        help="create this map file, or continue it if it exists (its configuration, camera and "
+        "vocabulary must match; the outputs then list every session the map holds)",
+    )
+    parser.add_argument(
+        "--sessions",
+        type=_session_list,
+        metavar="K,L,...",
+        help="feed only these dataset sessions (default: all)",
+    )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
@@ -74,8 +90,16 @@ def run(args: argparse.Namespace) -> int:
     if config is None:
         return 2
     dataset = Dataset.open(args.dataset)
-    vocabulary = _vocabulary(args, dataset, config)
-    result = run_dataset(dataset, config, vocabulary, progress=not args.no_progress)
+    continuing = args.map is not None and Path(args.map).exists()
+    vocabulary = None if continuing else _vocabulary(args, dataset, config)
+    result = run_dataset(
+        dataset,
+        config,
+        vocabulary,
+        progress=not args.no_progress,
+        sessions=args.sessions,
+        map_path=args.map,
+    )
     out = Path(args.out)
     write_outputs(out, result)
     log.info("wrote %s run of %s to %s", config.method, dataset.root, out)
@@ -108,6 +132,15 @@ def resolve_config(args: argparse.Namespace) -> Config | None:
     return config
 
 
+def _session_list(text: str) -> list[int]:
+    try:
+        return [int(part) for part in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated session numbers, got {text!r}"
+        ) from None
+
+
 def _top_keys(path: str) -> set[str]:
     import tomllib
     from pathlib import Path
@@ -117,31 +150,6 @@ def _top_keys(path: str) -> set[str]:
 
 def _vocabulary(args: argparse.Namespace, dataset: Dataset, config: Config) -> Vocabulary | None:
     """The vocabulary of the run: ``--vocabulary``, the dataset's, or one trained now."""
-    from tqdm import tqdm
+    from gtslam.runner import dataset_vocabulary
 
-    from gtslam.features import extract_features
-    from gtslam.place import Vocabulary
-
-    if config.method == "odometry":
-        return None
-    if args.vocabulary is not None:
-        return Vocabulary.load(args.vocabulary)
-    if dataset.vocabulary_path is not None:
-        return Vocabulary.load(dataset.vocabulary_path)
-    first = dataset.sessions[0]
-    log.info(
-        "%s has no vocabulary.bow: training one (k=%d, L=%d) from session %d's %d images",
-        dataset.root,
-        config.vocabulary.k,
-        config.vocabulary.levels,
-        first.session,
-        len(first),
-    )
-    descriptors = [
-        extract_features(
-            frame.image(), dataset.camera, config.orb, config.ground.projection
-        ).descriptors
-        for frame in tqdm(first, desc="vocabulary", unit="image", disable=args.no_progress)
-    ]
-    settings = config.vocabulary
-    return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
+    return dataset_vocabulary(dataset, config, args.vocabulary, progress=not args.no_progress)

@@ -1,0 +1,733 @@
+"""Durable map storage for :class:`gtslam.Slam`: one SQLite file per map (issue 8).
+
+The file (stdlib :mod:`sqlite3`, WAL journal, ``synchronous=FULL``; never pickle) holds
+
+- ``meta``: the format version, the configuration (TOML text), the camera (JSON), the
+  vocabulary (:meth:`Vocabulary.to_bytes`) and the KLD baseline's pooled histogram counts;
+- ``sessions``: every session id in the order the sessions were started;
+- ``frames``: per frame its session and index, odometry outcome, KLD score, stage times, the
+  pose estimate when it was inserted, the odometry state of its session, its ORB features
+  (floor points, descriptors, keypoints), the PNG-compressed gray image (``jih`` only), the
+  dataset's (session, frame) ids when given and its verified loop-closure candidates;
+- ``factors``: every pose-graph operation (priors, between factors with their covariance and
+  kernel, initial guesses, back-end updates) in insertion order, tagged with its frame.
+
+Each frame row carries a CRC-32 of its content and its factors (the header and the KLD
+baseline carry theirs), so that corrupt bytes inside a row, which SQLite's structural
+``quick_check`` cannot see, are refused like a truncated or corrupt file: with a
+:class:`~gtslam.errors.MapError`, without writing to the file.
+
+Each frame is written in one transaction, so a frame is durable once
+:meth:`Slam.insert_frame` returns and a killed process loses at most the frame in flight.
+Reopening replays the stored operations through the same back-end updates in the same order,
+so a continued map has exactly the poses of one uninterrupted process (iSAM2's result
+depends on the update order). One process writes a map at a time (an advisory lock on
+``MAP.lock`` that the operating system releases when the writer dies); any number of
+processes may read it meanwhile.
+
+Workflow
+--------
+>>> slam = Slam.create("map.db", Config.default("kld"), camera, vocabulary)  # doctest: +SKIP
+>>> slam.new_session(); slam.insert_frame(image, prior=(0.0, 0.0, 0.0))  # doctest: +SKIP
+>>> # ... next week, in a new process:
+>>> slam = Slam.open("map.db")  # doctest: +SKIP
+>>> slam.new_session(); slam.insert_frame(image)  # doctest: +SKIP
+>>> # another process, while the robot maps:
+>>> Slam.open("map.db", readonly=True).poses()  # doctest: +SKIP
+
+From the command line: ``gtslam run DATASET --method kld --map map.db --sessions 0,1 --out A``,
+then ``gtslam run DATASET --method kld --map map.db --sessions 2 --out B``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import math
+import os
+import sqlite3
+import tomllib
+import zlib
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from os import PathLike
+from pathlib import Path
+from typing import Any, Literal, get_args
+
+import gtsam
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gtslam.camera import Camera
+from gtslam.config import BackendConfig, Config, Kernel
+from gtslam.errors import GtslamError, MapError
+from gtslam.features import Features
+from gtslam.graph import PoseGraph
+from gtslam.place import Vocabulary
+from gtslam.slam import FrameRecord, LoopRecord, OdometryStatus, Reason, StageTimes
+
+__all__ = ["FORMAT_VERSION", "GraphOp", "MapStore", "RecordingGraph", "StoredFrame"]
+
+#: Version of the file layout; a map of a newer version is refused.
+FORMAT_VERSION = 1
+
+_SCHEMA = """
+CREATE TABLE meta (key TEXT PRIMARY KEY, value BLOB NOT NULL);
+CREATE TABLE sessions (position INTEGER PRIMARY KEY, session INTEGER NOT NULL UNIQUE);
+CREATE TABLE frames (
+    frame INTEGER PRIMARY KEY,
+    session INTEGER NOT NULL REFERENCES sessions (session),
+    idx INTEGER NOT NULL,
+    odometry TEXT NOT NULL,
+    kld REAL,
+    times TEXT NOT NULL,
+    pose TEXT NOT NULL,
+    last_transform TEXT NOT NULL,
+    n INTEGER NOT NULL,
+    points BLOB NOT NULL,
+    descriptors BLOB NOT NULL,
+    keypoints BLOB NOT NULL,
+    gray BLOB,
+    source_session INTEGER,
+    source_frame INTEGER,
+    loops TEXT NOT NULL,
+    crc INTEGER NOT NULL
+);
+CREATE TABLE factors (
+    seq INTEGER PRIMARY KEY,
+    frame INTEGER NOT NULL REFERENCES frames (frame),
+    kind TEXT NOT NULL,
+    key_a INTEGER NOT NULL,
+    key_b INTEGER NOT NULL,
+    measurement TEXT NOT NULL,
+    covariance TEXT NOT NULL,
+    kernel TEXT NOT NULL,
+    kernel_c REAL NOT NULL,
+    loop INTEGER NOT NULL
+);
+"""
+_TABLES = {"meta", "sessions", "frames", "factors"}
+#: What decoding a corrupt row can raise (turned into :class:`MapError`).
+_DECODE_ERRORS = (
+    sqlite3.Error,
+    ValueError,
+    KeyError,
+    TypeError,
+    IndexError,
+    AttributeError,
+    OverflowError,
+    GtslamError,
+)
+_TIME_FIELDS = ("features_s", "match_s", "place_s", "estimate_s", "backend_s", "total_s")
+
+OpKind = Literal["prior", "between", "guess", "update"]
+
+
+@dataclass(frozen=True, slots=True)
+class GraphOp:
+    """One pose-graph operation as :class:`RecordingGraph` saw it.
+
+    ``measurement`` is the pose (x, y, theta) of a prior, between factor or guess;
+    ``covariance`` the prior's sigmas (3) or the between factor's row-major covariance (9).
+    """
+
+    kind: OpKind
+    key_a: int = -1
+    key_b: int = -1
+    measurement: tuple[float, ...] = ()
+    covariance: tuple[float, ...] = ()
+    kernel: Kernel = "none"
+    kernel_c: float = 1.0
+    loop: bool = False
+
+    def apply(self, graph: PoseGraph) -> None:
+        """Perform the operation on ``graph``."""
+        if self.kind == "prior":
+            graph.add_prior(self.key_a, self.measurement, self.covariance)
+        elif self.kind == "between":
+            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
+            graph.add_between(
+                self.key_a,
+                self.key_b,
+                self.measurement,
+                cov,
+                self.kernel,
+                self.kernel_c,
+                self.loop,
+            )
+        elif self.kind == "guess":
+            graph.insert(self.key_a, self.measurement)
+        else:
+            graph.optimize()
+
+
+def _triple(pose: ArrayLike | gtsam.Pose2) -> tuple[float, float, float]:
+    """The numbers :func:`pose2` builds its Pose2 from, so that a replay builds the same."""
+    if isinstance(pose, gtsam.Pose2):
+        return (float(pose.x()), float(pose.y()), float(pose.theta()))
+    x, y, theta = np.asarray(pose, dtype=np.float64).tolist()
+    return (x, y, theta)
+
+
+class RecordingGraph(PoseGraph):
+    """A :class:`PoseGraph` that also logs every operation in :attr:`ops` (what the map store
+    writes); replaying the log on a fresh graph reproduces its estimates exactly."""
+
+    def __init__(self, backend: BackendConfig) -> None:
+        super().__init__(backend)
+        self.ops: list[GraphOp] = []
+
+    def add_prior(self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]) -> None:
+        super().add_prior(key, pose, sigmas)
+        sig = tuple(float(s) for s in np.asarray(sigmas, dtype=np.float64))
+        self.ops.append(GraphOp("prior", int(key), -1, _triple(pose), sig))
+
+    def add_between(
+        self,
+        key_a: int,
+        key_b: int,
+        pose_b_in_a: ArrayLike | gtsam.Pose2,
+        cov: ArrayLike,
+        kernel: Kernel = "none",
+        kernel_c: float = 1.0,
+        loop: bool = False,
+    ) -> None:
+        super().add_between(key_a, key_b, pose_b_in_a, cov, kernel, kernel_c, loop)
+        flat = tuple(float(v) for v in np.asarray(cov, dtype=np.float64).reshape(9))
+        measurement = _triple(pose_b_in_a)
+        op = GraphOp("between", int(key_a), int(key_b), measurement, flat, kernel, kernel_c, loop)
+        self.ops.append(op)
+
+    def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
+        super().insert(key, guess)
+        self.ops.append(GraphOp("guess", int(key), -1, _triple(guess)))
+
+    def optimize(self) -> None:
+        super().optimize()
+        self.ops.append(GraphOp("update"))
+
+    def drain(self) -> list[GraphOp]:
+        """The operations logged since the last call."""
+        ops, self.ops = self.ops, []
+        return ops
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class StoredFrame:
+    """Everything one frame added to a map (what :meth:`MapStore.add_frame` writes).
+
+    ``pose`` is the frame's estimate right after its insertion, ``last_transform`` its
+    session's odometry state, ``baseline`` the KLD baseline's counts after the frame when the
+    frame joined the baseline (written only; :attr:`MapStore.baseline` holds the latest as
+    ``(session, counts)`` after :meth:`MapStore.history`), ``gray`` the PNG gray image for
+    ``jih``.
+    """
+
+    record: FrameRecord
+    features: Features
+    pose: tuple[float, float, float]
+    last_transform: tuple[float, float, float]
+    loops: tuple[LoopRecord, ...]
+    ops: tuple[GraphOp, ...]
+    gray: bytes | None = None
+    baseline: NDArray[np.uint64] | None = None
+
+
+def _lock_path(path: Path) -> Path:
+    return path.with_name(path.name + ".lock")
+
+
+class _WriterLock:
+    """An exclusive advisory lock on ``MAP.lock`` holding the writer's pid."""
+
+    def __init__(self, path: Path) -> None:
+        self._fd = os.open(_lock_path(path), os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.pread(self._fd, 32, 0).decode("ascii", "replace").strip() or "?"
+            os.close(self._fd)
+            raise MapError(
+                f"{path} is already open for writing by process {holder}; one process writes "
+                "a map at a time (open it with readonly=True to read it meanwhile)"
+            ) from None
+        os.ftruncate(self._fd, 0)
+        os.pwrite(self._fd, f"{os.getpid()}\n".encode("ascii"), 0)
+
+    def release(self) -> None:
+        if self._fd >= 0:
+            os.ftruncate(self._fd, 0)
+            fcntl.flock(self._fd, fcntl.LOCK_UN)
+            os.close(self._fd)
+            self._fd = -1
+
+
+def _camera_json(camera: Camera) -> str:
+    return json.dumps(
+        {
+            "K": camera.K.tolist(),
+            "T_RC": camera.T_RC.tolist(),
+            "width": camera.width,
+            "height": camera.height,
+        }
+    )
+
+
+def _nan_to_null(value: float) -> float | None:
+    return None if math.isnan(value) else float(value)
+
+
+def _loop_json(loop: LoopRecord) -> dict[str, Any]:
+    return {
+        "frame": loop.frame,
+        "session": loop.session,
+        "cand_frame": loop.cand_frame,
+        "cand_session": loop.cand_session,
+        "bow_score": loop.bow_score,
+        "matches": loop.matches,
+        "pose": loop.pose,
+        "cov": None if loop.cov is None else np.asarray(loop.cov).reshape(9).tolist(),
+        "log10_lambda_max": _nan_to_null(loop.log10_lambda_max),
+        "cov_scale": loop.cov_scale,
+        "accepted": loop.accepted,
+        "reason": loop.reason,
+    }
+
+
+def _loop_from_json(data: dict[str, Any]) -> LoopRecord:
+    if data["reason"] not in get_args(Reason):
+        raise ValueError(f"unknown loop reason {data['reason']!r}")
+    pose = data["pose"]
+    cov = data["cov"]
+    lam = data["log10_lambda_max"]
+    return LoopRecord(
+        int(data["frame"]),
+        int(data["session"]),
+        int(data["cand_frame"]),
+        int(data["cand_session"]),
+        float(data["bow_score"]),
+        int(data["matches"]),
+        None if pose is None else (float(pose[0]), float(pose[1]), float(pose[2])),
+        None if cov is None else np.array(cov, dtype=np.float64).reshape(3, 3),
+        math.nan if lam is None else float(lam),
+        float(data["cov_scale"]),
+        bool(data["accepted"]),
+        data["reason"],
+    )
+
+
+def _array(data: bytes, dtype: type[np.generic], shape: tuple[int, ...]) -> NDArray[Any]:
+    array = np.frombuffer(data, dtype=dtype)
+    if array.size != math.prod(shape):
+        raise ValueError(f"an array of {array.size} values where {shape} was expected")
+    array = array.reshape(shape).copy()
+    array.setflags(write=False)
+    return array
+
+
+def _floats(text: str, count: int) -> tuple[float, ...]:
+    values = tuple(float(v) for v in json.loads(text))
+    if len(values) != count:
+        raise ValueError(f"{len(values)} numbers where {count} were expected")
+    return values
+
+
+class MapStore:
+    """One map file. Build with :meth:`create` or :meth:`open`; :meth:`close` when done."""
+
+    def __init__(self, path: Path, connection: sqlite3.Connection, lock: _WriterLock | None):
+        self.path = path
+        self._db = connection
+        self._lock = lock
+        self._check()
+        self.config, self.camera, self.vocabulary = self._read_meta()
+        self.baseline: tuple[int, NDArray[np.uint64]] | None = None
+
+    @property
+    def readonly(self) -> bool:
+        """Whether this store only reads the map."""
+        return self._lock is None
+
+    # --- opening ----------------------------------------------------------------------------
+
+    @classmethod
+    def create(
+        cls,
+        path: str | PathLike[str],
+        config: Config,
+        camera: Camera,
+        vocabulary: Vocabulary | None = None,
+        overwrite: bool = False,
+    ) -> MapStore:
+        """Start a new map file at ``path`` (an existing file is refused unless
+        ``overwrite``). The file appears complete or not at all: it is written under a
+        temporary name and renamed into place."""
+        where = Path(path)
+        lock = _WriterLock(where)
+        try:
+            if where.exists() and not overwrite:
+                raise MapError(f"{where} already exists; open it, or pass overwrite=True")
+            draft = where.with_name(where.name + ".new")
+            for name in (draft, where):
+                for suffix in ("", "-wal", "-shm"):
+                    Path(str(name) + suffix).unlink(missing_ok=True)
+            connection = _connect(draft, readonly=False)
+            try:
+                connection.execute("PRAGMA journal_mode = WAL")
+                header = [str(FORMAT_VERSION), config.to_toml(), _camera_json(camera)]
+                meta: list[tuple[str, str | bytes]] = [
+                    ("format_version", header[0]),
+                    ("config", header[1]),
+                    ("camera", header[2]),
+                    ("header_crc", str(_crc(header))),
+                ]
+                if vocabulary is not None:
+                    meta.append(("vocabulary", vocabulary.to_bytes()))
+                connection.executescript(f"BEGIN;\n{_SCHEMA}")
+                connection.executemany("INSERT INTO meta VALUES (?, ?)", meta)
+                connection.execute("COMMIT")
+            finally:
+                connection.close()  # checkpoints the WAL into the file
+            os.replace(draft, where)
+            directory = os.open(where.parent, os.O_RDONLY)
+            try:
+                os.fsync(directory)
+            finally:
+                os.close(directory)
+            connection = _connect(where, readonly=False)
+            try:
+                return cls(where, connection, lock)
+            except BaseException:
+                connection.close()
+                raise
+        except BaseException:
+            lock.release()
+            raise
+
+    @classmethod
+    def open(cls, path: str | PathLike[str], readonly: bool = False) -> MapStore:
+        """Open an existing map file; a writer takes the map's lock (a second is refused)."""
+        where = Path(path)
+        if not where.is_file():
+            raise MapError(f"{where}: no such map file")
+        lock = None if readonly else _WriterLock(where)
+        try:
+            connection = _connect(where, readonly)
+            try:
+                return cls(where, connection, lock)
+            except BaseException:
+                connection.close()
+                raise
+        except BaseException:
+            if lock is not None:
+                lock.release()
+            raise
+
+    def close(self) -> None:
+        """Close the file and release the writer's lock."""
+        self._db.close()
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+    def _check(self) -> None:
+        try:
+            check = self._db.execute("PRAGMA quick_check").fetchone()
+            if check is None or check[0] != "ok":
+                raise MapError(f"{self.path}: the map file is corrupt ({check})")
+            tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master")}
+            if not tables >= _TABLES:
+                raise MapError(f"{self.path}: not a gtslam map (tables {sorted(tables)})")
+            row = self._db.execute("SELECT value FROM meta WHERE key = 'format_version'")
+            version = row.fetchone()
+        except sqlite3.Error as error:
+            raise MapError(f"{self.path}: not a readable map file ({error})") from error
+        if version is None or not str(version[0]).isdigit():
+            raise MapError(f"{self.path}: the map has no valid format version")
+        if int(version[0]) > FORMAT_VERSION:
+            raise MapError(
+                f"{self.path}: map format version {version[0]} is newer than this gtslam's "
+                f"({FORMAT_VERSION}); upgrade gtslam to open it"
+            )
+
+    def _read_meta(self) -> tuple[Config, Camera, Vocabulary | None]:
+        with self._reading():
+            meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
+            header = [meta["format_version"], meta["config"], meta["camera"]]
+            if str(_crc(header)) != meta["header_crc"]:
+                raise ValueError("the configuration or camera fails its checksum")
+            config = Config.from_dict(tomllib.loads(meta["config"]))
+            data = json.loads(meta["camera"])
+            camera = Camera(
+                np.array(data["K"], dtype=np.float64),
+                np.array(data["T_RC"], dtype=np.float64),
+                int(data["width"]),
+                int(data["height"]),
+            )
+            vocabulary = meta.get("vocabulary")
+            return config, camera, None if vocabulary is None else Vocabulary.from_bytes(vocabulary)
+
+    # --- reading ----------------------------------------------------------------------------
+
+    def _reading(self) -> _Reading:
+        return _Reading(self.path)
+
+    def history(self) -> Iterator[int | StoredFrame]:
+        """The map's sessions (ids) and frames in the order they were added, read in one
+        consistent snapshot."""
+        with self._reading():
+            self._db.execute("BEGIN")
+            try:
+                sessions = [
+                    r[0] for r in self._db.execute("SELECT session FROM sessions ORDER BY position")
+                ]
+                frames = self._db.execute("SELECT * FROM frames ORDER BY frame").fetchall()
+                factors = self._db.execute("SELECT * FROM factors ORDER BY seq").fetchall()
+                meta = dict(self._db.execute("SELECT key, value FROM meta").fetchall())
+            finally:
+                self._db.execute("COMMIT")
+            factor_rows: dict[int, list[tuple[Any, ...]]] = {}
+            for row in factors:
+                factor_rows.setdefault(int(row[1]), []).append(tuple(row[1:]))
+            by_session: dict[int, list[StoredFrame]] = {s: [] for s in sessions}
+            for row in frames:
+                mine = factor_rows.get(int(row[0]), [])
+                if _crc(row[:-1], mine) != row[-1]:
+                    raise ValueError(f"frame {row[0]} fails its checksum")
+                frame = _frame_from_row(row[:-1], [_op_from_row(op) for op in mine])
+                by_session[frame.record.session].append(frame)
+            expected = 0
+            items: list[int | StoredFrame] = []
+            for session in sessions:
+                items.append(session)
+                for frame in by_session[session]:
+                    if frame.record.frame != expected:
+                        raise ValueError(f"frame {frame.record.frame} where {expected} was due")
+                    expected += 1
+                    items.append(frame)
+            if "baseline" in meta:
+                baseline = [meta[key] for key in ("baseline", "baseline_shape", "baseline_session")]
+                if str(_crc(baseline)) != meta["baseline_crc"]:
+                    raise ValueError("the KLD baseline fails its checksum")
+                self.baseline = (
+                    int(meta["baseline_session"]),
+                    _array(meta["baseline"], np.uint64, tuple(json.loads(meta["baseline_shape"]))),
+                )
+        yield from items
+
+    # --- writing ----------------------------------------------------------------------------
+
+    def add_session(self, session: int, vocabulary: Vocabulary | None = None) -> None:
+        """Record a new session (and a vocabulary trained when the previous one ended)."""
+        with self._writing() as db:
+            position = db.execute("SELECT COUNT(*) FROM sessions").fetchone()[0]
+            db.execute("INSERT INTO sessions VALUES (?, ?)", (position, session))
+            if vocabulary is not None:
+                db.execute(
+                    "INSERT OR REPLACE INTO meta VALUES ('vocabulary', ?)", (vocabulary.to_bytes(),)
+                )
+
+    def add_frame(self, frame: StoredFrame) -> None:
+        """Write one frame and its graph operations in one transaction."""
+        record, features = frame.record, frame.features
+        source = record.source or (None, None)
+        row = (
+            record.frame,
+            record.session,
+            record.index,
+            record.odometry,
+            _nan_to_null(record.kld),
+            json.dumps([getattr(record.times, name) for name in _TIME_FIELDS]),
+            json.dumps(frame.pose),
+            json.dumps(frame.last_transform),
+            len(features),
+            np.ascontiguousarray(features.points, dtype=np.float64).tobytes(),
+            np.ascontiguousarray(features.descriptors, dtype=np.uint8).tobytes(),
+            np.ascontiguousarray(features.keypoints_px, dtype=np.float64).tobytes(),
+            frame.gray,
+            *source,
+            json.dumps([_loop_json(loop) for loop in frame.loops]),
+        )
+        factors = [
+            (
+                record.frame,
+                op.kind,
+                op.key_a,
+                op.key_b,
+                json.dumps(op.measurement),
+                json.dumps(op.covariance),
+                op.kernel,
+                float(op.kernel_c),
+                int(op.loop),
+            )
+            for op in frame.ops
+        ]
+        with self._writing() as db:
+            values = (*row, _crc(row, factors))
+            db.execute(f"INSERT INTO frames VALUES ({', '.join('?' * len(values))})", values)
+            db.executemany(
+                "INSERT INTO factors (frame, kind, key_a, key_b, measurement, covariance, "
+                "kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                factors,
+            )
+            if frame.baseline is not None:
+                counts = np.ascontiguousarray(frame.baseline, dtype=np.uint64)
+                baseline = [counts.tobytes(), json.dumps(list(counts.shape)), str(record.session)]
+                db.executemany(
+                    "INSERT OR REPLACE INTO meta VALUES (?, ?)",
+                    [
+                        *zip(
+                            ("baseline", "baseline_shape", "baseline_session"),
+                            baseline,
+                            strict=True,
+                        ),
+                        ("baseline_crc", str(_crc(baseline))),
+                    ],
+                )
+
+    def _writing(self) -> _Transaction:
+        if self._lock is None:
+            raise MapError(f"{self.path} is open read-only")
+        return _Transaction(self._db, self.path)
+
+
+class _Reading:
+    """Turns any failure while decoding stored rows into a :class:`MapError`."""
+
+    def __init__(self, path: Path) -> None:
+        self._path = path
+
+    def __enter__(self) -> None:
+        return None
+
+    def __exit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, _: Any
+    ) -> None:
+        if error is None or isinstance(error, MapError):
+            return
+        if isinstance(error, _DECODE_ERRORS):
+            detail = f"{type(error).__name__}: {error}"
+            if len(detail) > 200:
+                detail = detail[:200] + "..."
+            raise MapError(f"{self._path}: corrupt map data ({detail})") from error
+
+
+class _Transaction:
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on error); sqlite errors become
+    :class:`MapError`."""
+
+    def __init__(self, db: sqlite3.Connection, path: Path) -> None:
+        self._db = db
+        self._path = path
+
+    def __enter__(self) -> sqlite3.Connection:
+        try:
+            self._db.execute("BEGIN IMMEDIATE")
+        except sqlite3.Error as error:
+            raise MapError(f"{self._path}: cannot write the map ({error})") from error
+        return self._db
+
+    def __exit__(
+        self, kind: type[BaseException] | None, error: BaseException | None, _: Any
+    ) -> None:
+        if error is not None:
+            self._db.execute("ROLLBACK")
+            if isinstance(error, sqlite3.Error):
+                raise MapError(f"{self._path}: cannot write the map ({error})") from error
+            return
+        try:
+            self._db.execute("COMMIT")
+        except sqlite3.Error as error:
+            self._db.execute("ROLLBACK")
+            raise MapError(f"{self._path}: cannot write the map ({error})") from error
+
+
+def _crc(values: Sequence[object], rows: Sequence[Sequence[object]] = ()) -> int:
+    """CRC-32 of stored values (and rows), so that corrupt content is refused: SQLite's own
+    checks cover the file's structure, not the bytes inside a row."""
+    crc = 0
+    for value in [*values, *(v for row in rows for v in row)]:
+        if value is None:
+            data = b"N"
+        elif isinstance(value, bytes):
+            data = b"B" + value
+        elif isinstance(value, str):
+            data = b"S" + value.encode("utf-8", "surrogatepass")
+        elif isinstance(value, float):
+            data = b"F" + repr(value).encode("ascii")
+        elif isinstance(value, int):
+            data = b"I" + str(value).encode("ascii")
+        else:
+            raise TypeError(f"cannot checksum {type(value).__name__}")
+        crc = zlib.crc32(data, zlib.crc32(len(data).to_bytes(8, "little"), crc))
+    return crc
+
+
+def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
+    try:
+        if readonly:
+            connection = sqlite3.connect(
+                f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None
+            )
+        else:
+            connection = sqlite3.connect(path, isolation_level=None)
+        try:
+            connection.execute("PRAGMA busy_timeout = 10000")
+            if not readonly:  # the WAL journal mode is set once, by create, and persists
+                connection.execute("PRAGMA synchronous = FULL")
+        except BaseException:
+            connection.close()
+            raise
+    except sqlite3.Error as error:
+        raise MapError(f"{path}: not a readable map file ({error})") from error
+    return connection
+
+
+def _op_from_row(row: Sequence[Any]) -> GraphOp:
+    kind, key_a, key_b, measurement, covariance, kernel, kernel_c, loop = row[1:]
+    if kind not in get_args(OpKind) or kernel not in get_args(Kernel):
+        raise ValueError(f"unknown factor kind {kind!r} or kernel {kernel!r}")
+    sizes = {"prior": (3, 3), "between": (3, 9), "guess": (3, 0), "update": (0, 0)}[kind]
+    return GraphOp(
+        kind,
+        int(key_a),
+        int(key_b),
+        _floats(measurement, sizes[0]),
+        _floats(covariance, sizes[1]),
+        kernel,
+        float(kernel_c),
+        bool(loop),
+    )
+
+
+def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
+    (frame, session, index, odometry, kld, times, pose, last, n, points, descriptors) = row[:11]
+    keypoints, gray, source_session, source_frame, loops = row[11:]
+    if odometry not in get_args(OdometryStatus):
+        raise ValueError(f"unknown odometry status {odometry!r}")
+    n = int(n)
+    features = Features(
+        _array(points, np.float64, (n, 2)),
+        _array(descriptors, np.uint8, (n, 32)),
+        _array(keypoints, np.float64, (n, 2)),
+    )
+    source = None if source_session is None else (int(source_session), int(source_frame))
+    record = FrameRecord(
+        int(frame),
+        int(session),
+        int(index),
+        odometry,
+        math.nan if kld is None else float(kld),
+        StageTimes(**dict(zip(_TIME_FIELDS, _floats(times, 6), strict=True))),
+        source,
+    )
+    p, t = _floats(pose, 3), _floats(last, 3)
+    return StoredFrame(
+        record,
+        features,
+        (p[0], p[1], p[2]),
+        (t[0], t[1], t[2]),
+        tuple(_loop_from_json(item) for item in json.loads(loops)),
+        tuple(ops),
+        None if gray is None else bytes(gray),
+    )

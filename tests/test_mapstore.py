@@ -1,0 +1,426 @@
+"""The SQLite map store (issue 8): file format, writer lock and readers, and bad input, which
+always gets a clear error and never loses what is already stored."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import shutil
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gtslam import (
+    Config,
+    Dataset,
+    DatasetError,
+    FrameError,
+    GtslamError,
+    MapError,
+    PlaceDatabase,
+    Slam,
+    Vocabulary,
+)
+from gtslam.cli import main
+from gtslam.features import extract_features
+from gtslam.mapstore import FORMAT_VERSION, MapStore
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+
+def _feed(slam: Slam, dataset: Dataset, session: int, count: int, start: int = 0) -> None:
+    frames = dataset.sessions[session]
+    if start == 0:
+        slam.new_session(frames.session)
+    for position in range(start, start + count):
+        frame = frames[position]
+        slam.insert_frame(frame.image(), frame.pose if position == 0 else None)
+
+
+@pytest.fixture(scope="module")
+def vocabulary(tiny_dataset: Dataset) -> Vocabulary:
+    config = Config.default()
+    return Vocabulary.train(
+        [
+            extract_features(f.image(), tiny_dataset.camera, config.orb).descriptors
+            for f in tiny_dataset.sessions[0]
+        ]
+    )
+
+
+@pytest.fixture(scope="module")
+def stored_map(
+    tiny_dataset: Dataset, vocabulary: Vocabulary, tmp_path_factory: pytest.TempPathFactory
+) -> Path:
+    """A closed kld map of 6 + 3 frames over two sessions."""
+    path = tmp_path_factory.mktemp("map") / "map.db"
+    with Slam.create(path, Config.default("kld"), tiny_dataset.camera, vocabulary) as slam:
+        _feed(slam, tiny_dataset, 0, 6)
+        _feed(slam, tiny_dataset, 1, 3)
+    return path
+
+
+@pytest.fixture
+def map_copy(stored_map: Path, tmp_path: Path) -> Path:
+    path = tmp_path / "map.db"
+    shutil.copyfile(stored_map, path)
+    return path
+
+
+def _poses(path: Path) -> dict[int, np.ndarray]:
+    with Slam.open(path, readonly=True) as slam:
+        return slam.poses()
+
+
+def _assert_poses_equal(a: dict[int, np.ndarray], b: dict[int, np.ndarray]) -> None:
+    assert list(a) == list(b)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+# --- the file ----------------------------------------------------------------------------------
+
+
+def test_file_layout(stored_map: Path, vocabulary: Vocabulary, tiny_dataset: Dataset) -> None:
+    db = sqlite3.connect(f"{stored_map.as_uri()}?mode=ro", uri=True)
+    try:
+        assert db.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+        meta = dict(db.execute("SELECT key, value FROM meta"))
+        assert int(meta["format_version"]) == FORMAT_VERSION
+        assert Config.from_dict(tomllib.loads(meta["config"])) == Config.default()
+        assert Vocabulary.from_bytes(meta["vocabulary"]) == vocabulary
+        assert meta["baseline_session"] == "0"
+        assert db.execute("SELECT session FROM sessions ORDER BY position").fetchall() == [
+            (0,),
+            (1,),
+        ]
+        rows = db.execute("SELECT frame, session, idx, n, descriptors FROM frames").fetchall()
+        assert [r[:3] for r in rows] == [(f, 0, f) for f in range(6)] + [
+            (6 + i, 1, i) for i in range(3)
+        ]
+        first = extract_features(tiny_dataset.sessions[0][0].image(), tiny_dataset.camera)
+        assert rows[0][3] == len(first)
+        assert rows[0][4] == first.descriptors.tobytes()
+        kinds = [r[0] for r in db.execute("SELECT kind FROM factors ORDER BY seq")]
+        # frame 0: its prior, its guess and one back-end update; then odometry factors
+        assert kinds[:3] == ["prior", "guess", "update"]
+        assert kinds[3:6] == ["between", "guess", "update"]
+        assert kinds.count("update") == 9  # one iSAM2 update per kld frame
+    finally:
+        db.close()
+
+
+def test_create_refuses_an_existing_file(stored_map: Path, tiny_dataset: Dataset) -> None:
+    before = stored_map.read_bytes()
+    with pytest.raises(MapError, match="already exists"):
+        Slam.create(stored_map, Config.default("kld"), tiny_dataset.camera)
+    assert stored_map.read_bytes() == before
+
+
+def test_create_overwrite_and_empty_sessions(map_copy: Path, tiny_dataset: Dataset) -> None:
+    """A session without frames and a session of one frame are stored and continue."""
+    with Slam.create(map_copy, Config.default("odometry"), tiny_dataset.camera, overwrite=True):
+        pass
+    with Slam.open(map_copy) as slam:
+        assert slam.poses() == {}
+        slam.new_session(4)  # empty
+        slam.new_session(5)
+        frame = tiny_dataset.sessions[0][0]
+        slam.insert_frame(frame.image(), frame.pose)  # a session of one frame
+    with Slam.open(map_copy) as slam:
+        poses = slam.poses()
+        assert [len(poses[k]) for k in (4, 5)] == [0, 1]
+        np.testing.assert_allclose(poses[5][0], frame.pose, atol=1e-2)
+        slam.new_session()
+        assert slam.poses().keys() == {4, 5, 6}
+    assert _poses(map_copy).keys() == {4, 5, 6}
+
+
+# --- concurrency ------------------------------------------------------------------------------
+
+_READER = textwrap.dedent(
+    """
+    import sys
+    from gtslam import MapError, Slam
+    try:
+        with Slam.open(sys.argv[1], readonly=sys.argv[2] == "ro") as slam:
+            print(sum(len(p) for p in slam.poses().values()))
+    except MapError as error:
+        print("refused:", error)
+    """
+)
+
+
+def _other_process(path: Path, mode: str) -> str:
+    done = subprocess.run(
+        [sys.executable, "-c", _READER, str(path), mode],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    return done.stdout.strip()
+
+
+def test_reader_beside_writer_and_second_writer_refused(
+    map_copy: Path, tiny_dataset: Dataset
+) -> None:
+    import os
+
+    with Slam.open(map_copy) as writer:
+        assert _other_process(map_copy, "ro") == "9"
+        refused = _other_process(map_copy, "rw")
+        assert refused.startswith("refused:")
+        assert f"by process {os.getpid()}" in refused
+        with pytest.raises(MapError, match="already open for writing"):
+            Slam.open(map_copy)  # also within one process
+        _feed(writer, tiny_dataset, 1, 2, start=3)
+        assert _other_process(map_copy, "ro") == "11"  # a reader sees each committed frame
+        with Slam.open(map_copy, readonly=True) as reader:
+            np.testing.assert_array_equal(reader.poses()[1], writer.poses()[1])
+            with pytest.raises(MapError, match="read-only"):
+                reader.new_session()
+            with pytest.raises(MapError, match="read-only"):
+                reader.insert_frame(tiny_dataset.sessions[1][5].image())
+    assert _other_process(map_copy, "rw") == "11"  # the lock went with the writer
+
+
+# --- bad input --------------------------------------------------------------------------------
+
+
+def test_bad_frames_are_refused_and_nothing_is_stored(
+    map_copy: Path, tiny_dataset: Dataset
+) -> None:
+    before = _poses(map_copy)
+    image = tiny_dataset.sessions[1][3].image()
+    with Slam.open(map_copy) as slam:
+        with pytest.raises(TypeError, match="uint8"):
+            slam.insert_frame(image.astype(np.float32))
+        with pytest.raises(FrameError, match="320x180"):
+            slam.insert_frame(image[:100])
+        with pytest.raises(FrameError, match=r"\(H, W, 3\)"):
+            slam.insert_frame(image[:, :, 0])
+        for bad in (math.nan, math.inf, -math.inf):
+            with pytest.raises(FrameError, match="finite"):
+                slam.insert_frame(image, prior=(0.0, bad, 0.0))
+        assert issubclass(FrameError, GtslamError)
+        assert issubclass(FrameError, ValueError)
+    _assert_poses_equal(_poses(map_copy), before)
+
+
+def test_corrupt_image_in_a_continued_run_keeps_the_map(
+    tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    data = tmp_path / "data"
+    shutil.copytree(tiny_dataset.root, data)
+    corrupt = Dataset.open(data).sessions[1][4].image_path
+    corrupt.write_bytes(corrupt.read_bytes()[:50])
+    m = str(tmp_path / "m.db")
+    argv = ["run", str(data), "--method", "odometry", "--map", m, "--no-progress"]
+    assert main([*argv, "--sessions", "0", "--out", str(tmp_path / "a")]) == 0
+    assert main([*argv, "--sessions", "1", "--out", str(tmp_path / "b")]) == 1
+    poses = _poses(Path(m))
+    assert [len(poses[k]) for k in (0, 1)] == [12, 4]  # every frame before the corrupt one
+
+
+def test_not_a_map_is_refused(tmp_path: Path, rng: np.random.Generator) -> None:
+    missing = tmp_path / "missing.db"
+    with pytest.raises(MapError, match="no such map file"):
+        Slam.open(missing)
+    garbage = tmp_path / "garbage.db"
+    garbage.write_bytes(rng.integers(0, 256, 5000, dtype=np.uint8).tobytes())
+    before = garbage.read_bytes()
+    for readonly in (True, False):
+        with pytest.raises(MapError, match="not a readable map"):
+            Slam.open(garbage, readonly=readonly)
+    assert garbage.read_bytes() == before
+    other = tmp_path / "other.db"
+    with sqlite3.connect(other) as db:
+        db.execute("CREATE TABLE t (x)")
+    db.close()
+    with pytest.raises(MapError, match="not a gtslam map"):
+        Slam.open(other)
+    empty = tmp_path / "empty.db"
+    empty.touch()
+    with pytest.raises(MapError):
+        Slam.open(empty)
+
+
+@pytest.mark.parametrize("keep", [0.3, 0.6, 0.9])
+def test_truncated_map_is_refused(map_copy: Path, keep: float) -> None:
+    data = map_copy.read_bytes()
+    truncated = map_copy.with_name("truncated.db")
+    truncated.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(MapError):
+        Slam.open(truncated)
+    assert truncated.read_bytes() == data[: int(len(data) * keep)]
+    assert _poses(map_copy)  # the original is untouched
+
+
+def test_corrupt_pages_are_refused(map_copy: Path) -> None:
+    """A zeroed page anywhere but the header is refused, unless it is a free page (SQLite's
+    freelist), whose loss changes nothing."""
+    expected = _poses(map_copy)
+    data = bytearray(map_copy.read_bytes())
+    page = 4096
+    refused = 0
+    for start in range(page, len(data), page):
+        broken = bytearray(data)
+        broken[start : start + page] = bytes(page)
+        path = map_copy.with_name(f"broken{start}.db")
+        path.write_bytes(bytes(broken))
+        try:
+            poses = _poses(path)
+        except MapError:
+            refused += 1
+        else:
+            _assert_poses_equal(poses, expected)
+    with sqlite3.connect(f"{map_copy.as_uri()}?mode=ro", uri=True) as db:
+        free = db.execute("PRAGMA freelist_count").fetchone()[0]
+    db.close()
+    assert refused >= len(data) // page - 1 - free
+
+
+def test_corrupt_content_fails_its_checksum(map_copy: Path) -> None:
+    """Bytes changed inside a row (which SQLite's structural checks cannot see) are refused."""
+    statements = [
+        "UPDATE frames SET descriptors = CAST(substr(descriptors, 1, 99) || x'ff' || "
+        "substr(descriptors, 101) AS BLOB) WHERE frame = 3",
+        "UPDATE frames SET kld = kld + 1e-9 WHERE frame = 7",
+        "UPDATE factors SET measurement = '[0.1, 0.0, 0.0]' WHERE seq = 4",
+        "UPDATE meta SET value = replace(value, 'window_frames = 30', 'window_frames = 31') "
+        "WHERE key = 'config'",
+        "UPDATE meta SET value = CAST(substr(value, 1, 10) || x'01' || substr(value, 12) AS BLOB) "
+        "WHERE key = 'baseline'",
+    ]
+    for number, statement in enumerate(statements):
+        path = map_copy.with_name(f"content{number}.db")
+        shutil.copyfile(map_copy, path)
+        with sqlite3.connect(path) as db:
+            assert db.execute(statement).rowcount == 1
+        db.close()
+        with pytest.raises(MapError, match="checksum"):
+            Slam.open(path)
+
+
+def test_corrupt_rows_are_refused(map_copy: Path) -> None:
+    statements = [
+        "UPDATE frames SET descriptors = x'00' WHERE frame = 3",
+        "UPDATE frames SET loops = 'not json' WHERE frame = 2",
+        "UPDATE factors SET covariance = '[1, 2]' WHERE seq = 4",
+        "UPDATE factors SET kind = 'teleport' WHERE seq = 5",
+        "UPDATE frames SET odometry = 'psychic' WHERE frame = 1",
+        "DELETE FROM frames WHERE frame = 4",
+        "UPDATE meta SET value = 'x = ' WHERE key = 'config'",
+        "UPDATE meta SET value = x'0102' WHERE key = 'vocabulary'",
+        "UPDATE meta SET value = '{}' WHERE key = 'camera'",
+        "DELETE FROM meta WHERE key = 'format_version'",
+        "UPDATE factors SET covariance = '[1,0,0,0,-1,0,0,0,1]' WHERE kind = 'between'",
+    ]
+    for number, statement in enumerate(statements):
+        path = map_copy.with_name(f"rows{number}.db")
+        shutil.copyfile(map_copy, path)
+        with sqlite3.connect(path) as db:
+            db.execute(statement)
+        db.close()
+        with pytest.raises(MapError):
+            Slam.open(path)
+
+
+def test_newer_format_is_refused(map_copy: Path) -> None:
+    with sqlite3.connect(map_copy) as db:
+        db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (FORMAT_VERSION + 1,))
+    db.close()
+    with pytest.raises(MapError, match="newer"):
+        Slam.open(map_copy)
+
+
+def test_store_errors_are_gtslam_errors() -> None:
+    assert issubclass(MapError, GtslamError)
+
+
+# --- fuzzing ------------------------------------------------------------------------------
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(data=st.binary(max_size=8192))
+def test_random_bytes_never_crash_the_reader(data: bytes, tmp_path: Path) -> None:
+    path = tmp_path / "fuzz.db"
+    path.write_bytes(b"SQLite format 3\x00" + data if data[:1] == b"\x00" else data)
+    with contextlib.suppress(MapError):
+        MapStore.open(path, readonly=True).close()
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.data())
+def test_mutated_maps_open_or_raise_map_error(
+    stored_map: Path, tmp_path: Path, data: st.DataObject
+) -> None:
+    original = stored_map.read_bytes()
+    mutated = bytearray(original)
+    for _ in range(data.draw(st.integers(1, 8))):
+        position = data.draw(st.integers(0, len(mutated) - 1))
+        mutated[position] = data.draw(st.integers(0, 255))
+    path = tmp_path / "mutated.db"
+    path.write_bytes(bytes(mutated))
+    with contextlib.suppress(MapError), Slam.open(path, readonly=True) as slam:
+        slam.poses()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_mutated_vocabulary_and_database_bytes(data: st.DataObject) -> None:
+    rng = np.random.default_rng(5)
+    descriptors = [rng.integers(0, 256, (40, 32), dtype=np.uint8) for _ in range(3)]
+    vocabulary = Vocabulary.train(descriptors, k=3, levels=2)
+    database = PlaceDatabase(vocabulary)
+    for item in descriptors:
+        database.add(item)
+    for blob, reader in (
+        (vocabulary.to_bytes(), Vocabulary.from_bytes),
+        (database.to_bytes(), PlaceDatabase.from_bytes),
+    ):
+        mutated = bytearray(blob)
+        cut = data.draw(st.integers(0, len(mutated)))
+        del mutated[cut : cut + data.draw(st.integers(0, 3))]
+        for _ in range(data.draw(st.integers(0, 4))):
+            if mutated:
+                mutated[data.draw(st.integers(0, len(mutated) - 1))] ^= 1 << data.draw(
+                    st.integers(0, 7)
+                )
+        with contextlib.suppress(GtslamError):
+            reader(bytes(mutated))
+
+
+_TEXT_FILES = ("path0_meters.txt", "camera_matrix.txt", "camera_pose.txt")
+
+
+@settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
+)
+@given(st.data())
+def test_mutated_dataset_files_open_or_raise_dataset_error(
+    tiny_dataset: Dataset, tmp_path_factory: pytest.TempPathFactory, data: st.DataObject
+) -> None:
+    root = tmp_path_factory.mktemp("mutated")
+    for name in (*_TEXT_FILES, "path1_meters.txt", "path2_meters.txt"):
+        shutil.copyfile(tiny_dataset.root / name, root / name)
+    for session in range(3):
+        (root / f"session_{session}").symlink_to(tiny_dataset.root / f"session_{session}")
+    target = root / data.draw(st.sampled_from(_TEXT_FILES))
+    text = bytearray(target.read_bytes())
+    for _ in range(data.draw(st.integers(1, 6))):
+        position = data.draw(st.integers(0, len(text) - 1))
+        text[position : position + 1] = data.draw(st.binary(max_size=3))
+    target.write_bytes(bytes(text))
+    with contextlib.suppress(DatasetError):
+        Dataset.open(root)
