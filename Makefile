@@ -27,7 +27,7 @@ lint: install
 
 rust-test:
 	cargo test --workspace --exclude gtslam_py
-	cargo bench --workspace --no-run
+	cargo build --workspace --exclude gtslam_py --benches
 
 py-test: install
 	$(BIN)/pytest
