@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 if TYPE_CHECKING:
-    from gtslam import Dataset
+    from gtslam import Dataset, Vocabulary
 
 
 @pytest.fixture
@@ -24,6 +24,21 @@ def tiny_dataset(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
 
     return generate_dataset(
         tmp_path_factory.mktemp("tiny") / "data", "tiny", seed=0, progress=False
+    )
+
+
+@pytest.fixture(scope="session")
+def vocabulary(tiny_dataset: Dataset) -> Vocabulary:
+    """A vocabulary trained on the tiny preset's first session with the default ORB settings."""
+    from gtslam import Config, Vocabulary
+    from gtslam.features import extract_features
+
+    orb = Config.default().orb
+    return Vocabulary.train(
+        [
+            extract_features(f.image(), tiny_dataset.camera, orb).descriptors
+            for f in tiny_dataset.sessions[0]
+        ]
     )
 
 

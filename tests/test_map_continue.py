@@ -11,24 +11,12 @@ import numpy as np
 import pytest
 from gtslam import Config, Dataset, MapError, Slam
 from gtslam.cli import main
-from gtslam.features import extract_features
 from gtslam.place import Vocabulary
 from gtslam.runner import POSE_COLUMNS
 
 #: Map-continued poses must equal an uninterrupted run's to 1e-6 m / rad (the issue's bound);
 #: replaying the stored updates in order measures 0 to 4e-16 on the tiny preset.
 TOLERANCE = 1e-6
-
-
-@pytest.fixture(scope="module")
-def vocabulary(tiny_dataset: Dataset) -> Vocabulary:
-    config = Config.default()
-    return Vocabulary.train(
-        [
-            extract_features(f.image(), tiny_dataset.camera, config.orb).descriptors
-            for f in tiny_dataset.sessions[0]
-        ]
-    )
 
 
 def _feed(slam: Slam, dataset: Dataset, frames: list[tuple[int, int]]) -> None:

@@ -43,17 +43,6 @@ def _feed(slam: Slam, dataset: Dataset, session: int, count: int, start: int = 0
 
 
 @pytest.fixture(scope="module")
-def vocabulary(tiny_dataset: Dataset) -> Vocabulary:
-    config = Config.default()
-    return Vocabulary.train(
-        [
-            extract_features(f.image(), tiny_dataset.camera, config.orb).descriptors
-            for f in tiny_dataset.sessions[0]
-        ]
-    )
-
-
-@pytest.fixture(scope="module")
 def stored_map(
     tiny_dataset: Dataset, vocabulary: Vocabulary, tmp_path_factory: pytest.TempPathFactory
 ) -> Path:

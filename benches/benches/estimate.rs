@@ -4,52 +4,39 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use gtslam_bench::SplitMix64;
 use gtslam_estimate::{estimate_rigid_transform, EstimateConfig, Init, Loss};
 use nalgebra::{Isometry2, Point2, Vector2};
 
 const MATCHES: usize = 1000;
 const OUTLIER_FRACTION: f64 = 0.4;
 
-/// SplitMix64: a tiny seeded generator, uniform in [0, 1).
-struct Rng(u64);
+/// A point uniform over a 0.6 m × 0.35 m camera footprint.
+fn point(rng: &mut SplitMix64) -> Point2<f64> {
+    Point2::new(0.6 * rng.uniform() - 0.3, 0.35 * rng.uniform() - 0.175)
+}
 
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-
-    /// A point uniform over a 0.6 m × 0.35 m camera footprint.
-    fn point(&mut self) -> Point2<f64> {
-        Point2::new(0.6 * self.next() - 0.3, 0.35 * self.next() - 0.175)
-    }
-
-    /// Roughly Gaussian noise of standard deviation `sigma` (sum of 4 uniforms).
-    fn noise(&mut self, sigma: f64) -> f64 {
-        let s: f64 = (0..4).map(|_| self.next() - 0.5).sum();
-        s * sigma * 3f64.sqrt()
-    }
+/// Roughly Gaussian noise of standard deviation `sigma` (sum of 4 uniforms).
+fn noise(rng: &mut SplitMix64, sigma: f64) -> f64 {
+    let s: f64 = (0..4).map(|_| rng.uniform() - 0.5).sum();
+    s * sigma * 3f64.sqrt()
 }
 
 /// Matches between successive floor frames: the true motion with 0.2 mm noise, and false
 /// matches placed uniformly over the footprint.
 fn matches(seed: u64) -> (Vec<Point2<f64>>, Vec<Point2<f64>>, Isometry2<f64>) {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let truth = Isometry2::new(Vector2::new(0.12, -0.05), 0.4);
     let outliers = (OUTLIER_FRACTION * MATCHES as f64) as usize;
-    let points_b: Vec<_> = (0..MATCHES).map(|_| rng.point()).collect();
+    let points_b: Vec<_> = (0..MATCHES).map(|_| point(&mut rng)).collect();
     let points_a = points_b
         .iter()
         .enumerate()
         .map(|(i, p)| {
             if i < outliers {
-                truth * rng.point()
+                truth * point(&mut rng)
             } else {
-                truth * p + Vector2::new(rng.noise(2e-4), rng.noise(2e-4))
+                truth * p + Vector2::new(noise(&mut rng, 2e-4), noise(&mut rng, 2e-4))
             }
         })
         .collect();

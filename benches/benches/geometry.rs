@@ -5,25 +5,12 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use gtslam_bench::SplitMix64;
 use gtslam_geometry::{footprint, overlap_area, overlap_areas, FloorCamera, ProjectionMode};
 use nalgebra::{Matrix3, Matrix4, Point2};
 
 const WIDTH: u32 = 1266;
 const HEIGHT: u32 = 711;
-
-/// SplitMix64: a tiny seeded generator, uniform in [0, 1).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
 
 /// A down-looking camera 0.72 m above the floor, tilted 3° forward, f = 1140 px.
 fn camera() -> FloorCamera {
@@ -53,23 +40,23 @@ fn rectangle(x: f64, y: f64, theta: f64) -> [Point2<f64>; 4] {
 
 /// `count` rectangles at random positions and headings on a 5 x 5 m floor.
 fn scattered(count: usize, seed: u64) -> Vec<[Point2<f64>; 4]> {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     (0..count)
         .map(|_| {
-            let (x, y) = (5.0 * rng.next(), 5.0 * rng.next());
-            rectangle(x, y, std::f64::consts::TAU * rng.next())
+            let (x, y) = (5.0 * rng.uniform(), 5.0 * rng.uniform());
+            rectangle(x, y, std::f64::consts::TAU * rng.uniform())
         })
         .collect()
 }
 
 fn bench_projection(c: &mut Criterion) {
     let camera = camera();
-    let mut rng = Rng(7);
+    let mut rng = SplitMix64::new(7);
     let pixels: Vec<Point2<f64>> = (0..1000)
         .map(|_| {
             Point2::new(
-                f64::from(WIDTH) * rng.next(),
-                f64::from(HEIGHT) * rng.next(),
+                f64::from(WIDTH) * rng.uniform(),
+                f64::from(HEIGHT) * rng.uniform(),
             )
         })
         .collect();

@@ -16,36 +16,20 @@ use std::sync::Arc;
 use std::thread;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
+use gtslam_bench::SplitMix64;
 use gtslam_place::{Descriptor, PlaceDatabase, QueryConfig, TrainConfig, Vocabulary};
 
 const PROTOTYPES: usize = 8192;
 const FLIPPED_BITS: usize = 24;
 const FRAME_DESCRIPTORS: usize = 1000;
 
-/// SplitMix64, so the inputs are identical on every run.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        ((u128::from(self.next()) * n as u128) >> 64) as usize
-    }
-}
-
 fn prototypes() -> Vec<[u8; 32]> {
-    let mut rng = Rng(1);
+    let mut rng = SplitMix64::new(1);
     (0..PROTOTYPES)
         .map(|_| {
             let mut bytes = [0u8; 32];
             for chunk in bytes.chunks_exact_mut(8) {
-                chunk.copy_from_slice(&rng.next().to_le_bytes());
+                chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
             }
             bytes
         })
@@ -54,7 +38,7 @@ fn prototypes() -> Vec<[u8; 32]> {
 
 /// Frame `index`: descriptors drawn around the prototypes.
 fn frame(prototypes: &[[u8; 32]], index: u64) -> Vec<Descriptor> {
-    let mut rng = Rng(index.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xFEED);
+    let mut rng = SplitMix64::new(index.wrapping_mul(0x2545_F491_4F6C_DD1D) ^ 0xFEED);
     (0..FRAME_DESCRIPTORS)
         .map(|_| {
             let mut bytes = prototypes[rng.below(prototypes.len())];

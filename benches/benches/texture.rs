@@ -4,6 +4,7 @@
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
+use gtslam_bench::SplitMix64;
 use gtslam_texture::{
     histograms, jih_score, kl_divergence, kld_score, HistogramAccumulator, DEFAULT_EPS,
 };
@@ -12,31 +13,24 @@ use ndarray::{Array2, Array3, Axis, Slice};
 const HEIGHT: usize = 711;
 const WIDTH: usize = 1266;
 
-/// SplitMix64: a tiny seeded generator, uniform in [-1, 1).
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> f32 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 40) as f32 / (1u64 << 23) as f32 - 1.0
-    }
+/// A float uniform in [-1, 1), from the top 24 bits of one draw.
+fn signed(rng: &mut SplitMix64) -> f32 {
+    (rng.next_u64() >> 40) as f32 / (1u64 << 23) as f32 - 1.0
 }
 
 /// A floor-like texture: octaves of bilinearly upsampled noise (cells of 1 to 64 pixels, amplitude
 /// ∝ cell^¼), shared across channels with a per-channel tint, mean ~120, clipped to u8.
 fn texture(height: usize, width: usize, channels: usize, seed: u64) -> Array3<u8> {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let mut field = Array3::<f32>::zeros((height, width, channels));
     for octave in 0..7 {
         let cell = 1usize << octave;
         let amplitude = (cell as f32).powf(0.25);
         let (gh, gw) = (height / cell + 2, width / cell + 2);
-        let grid = Array2::from_shape_simple_fn((gh, gw), || rng.next());
-        let tint: Vec<f32> = (0..channels).map(|_| 1.0 + 0.2 * rng.next()).collect();
+        let grid = Array2::from_shape_simple_fn((gh, gw), || signed(&mut rng));
+        let tint: Vec<f32> = (0..channels)
+            .map(|_| 1.0 + 0.2 * signed(&mut rng))
+            .collect();
         for ((y, x, c), v) in field.indexed_iter_mut() {
             let (fy, fx) = (y as f32 / cell as f32, x as f32 / cell as f32);
             let (y0, x0) = (fy as usize, fx as usize);

@@ -394,12 +394,7 @@ class MapStore:
                 os.fsync(directory)
             finally:
                 os.close(directory)
-            connection = _connect(where, readonly=False)
-            try:
-                return cls(where, connection, lock)
-            except BaseException:
-                connection.close()
-                raise
+            return cls._attach(where, lock)
         except BaseException:
             lock.release()
             raise
@@ -412,15 +407,21 @@ class MapStore:
             raise MapError(f"{where}: no such map file")
         lock = None if readonly else _WriterLock(where)
         try:
-            connection = _connect(where, readonly)
-            try:
-                return cls(where, connection, lock)
-            except BaseException:
-                connection.close()
-                raise
+            return cls._attach(where, lock)
         except BaseException:
             if lock is not None:
                 lock.release()
+            raise
+
+    @classmethod
+    def _attach(cls, where: Path, lock: _WriterLock | None) -> MapStore:
+        """Connect to ``where`` (read-only without ``lock``) and wrap the connection, closing it
+        again if that fails."""
+        connection = _connect(where, readonly=lock is None)
+        try:
+            return cls(where, connection, lock)
+        except BaseException:
+            connection.close()
             raise
 
     def close(self) -> None:
