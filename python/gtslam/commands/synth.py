@@ -10,7 +10,7 @@ log = logging.getLogger(__name__)
 #: The presets of :data:`gtslam.synthetic.PRESET_NAMES` and the floor styles of
 #: :data:`gtslam.synthetic.floor.FLOOR_STYLES`, listed here so that building the parser does not
 #: import OpenCV (a test checks that they agree).
-PRESET_CHOICES = ("tiny", "small", "paper")
+PRESET_CHOICES = ("tiny", "small", "small-printed", "paper")
 FLOOR_CHOICES = ("carpet", "gravel", "grass")
 
 
@@ -24,7 +24,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
             "layout: a procedural carpet floor that gains tape between sessions, robot paths "
             "that revisit it, and the downward camera's images with ground-truth poses. "
             "Presets: tiny (320x180, 3 x 12 frames, for tests), small (1266x711, 3 x 40 "
-            "frames), paper (1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
+            "frames), small-printed (small, with look-alike printed tape laid before the last "
+            "session), paper (1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
         ),
     )
     parser.add_argument("out", metavar="OUT", help="directory to write")

@@ -4,8 +4,8 @@ Before each session new tape is laid on top of the old (changes are cumulative),
 strips and in patches of parallel strips, in a few colours per session, until most of the
 floor is covered by the last session. Tape is drawn in its own frame, then warped onto the
 floor: soft, slightly ragged edges, torn ends, the crepe or sheen of its material, and the
-shading of the carpet pile it follows. Wear adds stains (darkened, tinted blotches) and scuffs
-(contrast lost towards the local mean).
+shading of the carpet pile it follows, and the lettering of printed tape. Wear adds stains
+(darkened, tinted blotches) and scuffs (contrast lost towards the local mean).
 """
 
 from __future__ import annotations
@@ -26,7 +26,12 @@ from gtslam.synthetic.floor import Floor, smooth_noise
 class Tape:
     """A kind of tape: colour (BGR), contrast of its own texture (crepe), opacity, how much of
     the pile's relief shows through it and blurred by how much (thick tape bridges the tufts)
-    [m], its gloss (0 matte, 1 a mirror) and the widths it is sold in [m]."""
+    [m], its gloss (0 matte, 1 a mirror) and the widths it is sold in [m].
+
+    Printed tape carries ``print_text`` in ``print_bgr`` along its centre line, the lettering
+    ``print_height`` of the tape's width tall, repeated every ``print_repeat_m`` [m]: the print
+    of a roll is the same on every strip cut from it (each strip starts at a random phase).
+    """
 
     bgr: tuple[int, int, int]
     crepe: float
@@ -35,6 +40,10 @@ class Tape:
     bridge_m: float
     gloss: float
     widths_m: tuple[float, ...]
+    print_text: str = ""
+    print_bgr: tuple[int, int, int] = (24, 22, 22)
+    print_height: float = 0.45
+    print_repeat_m: float = 0.3
 
 
 #: The tapes on the shelf: thin crepe-paper masking and painter's tapes that follow the pile,
@@ -49,6 +58,14 @@ TAPES = (
     Tape((34, 30, 30), 0.03, 0.98, 0.7, 0.001, 0.55, (0.018, 0.024)),  # black electrical
     Tape((36, 122, 236), 0.04, 0.96, 0.7, 0.0015, 0.5, (0.048, 0.072)),  # orange vinyl
     Tape((172, 170, 166), 0.05, 0.98, 0.8, 0.001, 0.35, (0.048,)),  # silver duct tape
+)
+#: Printed floor-marking tapes, low in texture but each with its lettering repeated every
+#: 0.3 m on every strip of the roll: black on yellow vinyl, red on white vinyl, white on blue
+#: painter's tape. Their lettering looks alike wherever the tape is laid.
+PRINTED_TAPES = (
+    Tape((40, 200, 236), 0.02, 0.96, 0.7, 0.0015, 0.5, (0.048, 0.072), "CAUTION", (24, 22, 22)),
+    Tape((226, 232, 234), 0.02, 0.92, 0.7, 0.0015, 0.4, (0.048,), "FRAGILE", (40, 30, 190)),
+    Tape((190, 112, 42), 0.03, 0.95, 1.0, 0.0005, 0.06, (0.036, 0.048), "LAB 3", (230, 232, 234)),
 )
 #: Tape's gloss varies with the relief it shows by this factor per unit of relief.
 GLOSS_RELIEF = 1.2
@@ -89,7 +106,9 @@ class Change:
 class TapeStyle:
     """How tape is laid: the chance a piece is a patch of ``patch_strips`` parallel strips,
     strip lengths [m] for single strips and patches, the chance a piece follows the room's
-    axes (within ``axis_jitter_deg``), colours per session, and wear blots per session."""
+    axes (within ``axis_jitter_deg``), colours per session chosen from ``tapes`` (or, per
+    session, from ``tapes_by_session`` when it is not empty: the shelf changes over time), and
+    wear blots per session."""
 
     patch_probability: float = 0.45
     patch_strips: tuple[int, int] = (3, 10)
@@ -99,6 +118,8 @@ class TapeStyle:
     axis_jitter_deg: float = 4.0
     colours_per_session: tuple[int, int] = (2, 3)
     blots_per_session: tuple[int, int] = (1, 4)
+    tapes: tuple[Tape, ...] = TAPES
+    tapes_by_session: tuple[tuple[Tape, ...], ...] = ()
 
 
 def plan_changes(
@@ -119,18 +140,21 @@ def plan_changes(
     x_min, y_min, x_max, y_max = bounds_m
     area = (x_max - x_min) * (y_max - y_min)
     changes, previous = [], 0.0
-    for target, rng in zip(coverage, rngs, strict=True):
+    if style.tapes_by_session and len(style.tapes_by_session) != len(coverage):
+        raise ValueError("tapes_by_session needs one entry per session")
+    shelves = style.tapes_by_session or (style.tapes,) * len(coverage)
+    for target, rng, shelf in zip(coverage, rngs, shelves, strict=True):
         budget = area * math.log((1 - previous) / (1 - target))
         previous = target
         strips: list[Strip] = []
         if budget > 0:
             kinds = rng.choice(
-                len(TAPES),
-                int(rng.integers(*style.colours_per_session, endpoint=True)),
+                len(shelf),
+                min(len(shelf), int(rng.integers(*style.colours_per_session, endpoint=True))),
                 replace=False,
             )
             while budget > 0:
-                piece = _piece(bounds_m, TAPES[int(rng.choice(kinds))], style, rng)
+                piece = _piece(bounds_m, shelf[int(rng.choice(kinds))], style, rng)
                 budget -= sum(s.length_m * s.width_m for s in piece)
                 strips.extend(piece)
         blots = (
@@ -271,7 +295,37 @@ def _strip_texture(strip: Strip, texel_m: float) -> NDArray[np.float32]:
     crepe = smooth_noise(rng, (n_s, n_t), 0.6) * np.float32(0.5)
     crepe += _noise_lines(rng, 1, n_s, 0.8)[0][:, None] * np.float32(0.7)
     shade = crepe * np.float32(strip.tape.crepe) + np.float32(1.0)
-    return np.dstack([alpha.astype(np.float32), shade])
+    if not strip.tape.print_text:
+        return np.dstack([alpha.astype(np.float32), shade])
+    return np.dstack([alpha.astype(np.float32), shade, _print(strip, n_s, n_t, texel_m, rng)])
+
+
+def _print(
+    strip: Strip, n_s: int, n_t: int, texel_m: float, rng: np.random.Generator
+) -> NDArray[np.float32]:
+    """The ink coverage (0 to 1) of a printed strip in its raster: the tape's lettering along
+    the centre line, repeated from a random phase."""
+    tape = strip.tape
+    font, thickness = cv2.FONT_HERSHEY_DUPLEX, max(1, round(0.06 * strip.width_m / texel_m))
+    height = max(1, round(tape.print_height * strip.width_m / texel_m))
+    scale = cv2.getFontScaleFromHeight(font, height, thickness)
+    repeat = tape.print_repeat_m / texel_m
+    # Drawn with the text running along the strip (columns of the canvas), then turned so
+    # that rows run along it as in the strip's raster.
+    canvas = np.zeros((n_t, n_s), np.uint8)
+    baseline = (n_t + height) // 2
+    for start in np.arange(PAD - rng.uniform(0, repeat), n_s, repeat):
+        cv2.putText(
+            canvas,
+            tape.print_text,
+            (round(start), baseline),
+            font,
+            scale,
+            255,
+            thickness,
+            cv2.LINE_AA,
+        )
+    return np.ascontiguousarray(canvas.T[:, ::-1], np.float32) * np.float32(1 / 255)
 
 
 def _strip_from_world(strip: Strip, texel_m: float) -> NDArray[np.float64]:
@@ -328,7 +382,11 @@ def _blend_tape(
     region = floor.texels[window]
     mixed = region.astype(np.float32)
     mixed *= (1.0 - alpha)[..., None]
-    mixed += (alpha * shade)[..., None] * np.array(tape.bgr, np.float32)
+    colour = np.array(tape.bgr, np.float32)
+    if warped.shape[2] > 2:  # printed: the ink's colour where it covers the tape
+        ink = np.array(tape.print_bgr, np.float32) - colour
+        colour = colour + warped[..., 2:3] * ink
+    mixed += (alpha * shade)[..., None] * colour
     region[...] = np.clip(mixed, 0, 255)
     # Tape over the tops of tufts shines more than in the hollows between them.
     shine = np.float32(255 * tape.gloss) * (relief * np.float32(GLOSS_RELIEF / 127.0) + 1.0)

@@ -113,8 +113,10 @@ def generate_dataset(
         The directory to write (the authors' layout, PNG images); see :meth:`Dataset.write`.
     preset
         ``"tiny"`` (320x180 images, 3 sessions of 12 frames: for unit tests), ``"small"``
-        (1266x711, 3 sessions of 40 frames) or ``"paper"`` (1266x711, 5 sessions of 225-249
-        frames on a 5.04 m x 4.06 m floor at 0.7 mm per texel), see :data:`PRESETS`.
+        (1266x711, 3 sessions of 40 frames), ``"small-printed"`` (``"small"`` with printed
+        marking tape, whose lettering looks alike everywhere, laid before the last session) or
+        ``"paper"`` (1266x711, 5 sessions of 225-249 frames on a 5.04 m x 4.06 m floor at
+        0.7 mm per texel), see :data:`PRESETS`.
     seed
         Seeds every random choice; the same preset and seed give the same bytes.
     overwrite

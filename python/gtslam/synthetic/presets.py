@@ -1,10 +1,11 @@
-"""Named dataset presets: ``tiny`` for unit tests, ``small`` for end-to-end runs, ``paper``."""
+"""Named dataset presets: ``tiny`` for unit tests, ``small`` for end-to-end runs,
+``small-printed`` (look-alike printed tape in the last session), ``paper``."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gtslam.synthetic.changes import TapeStyle
+from gtslam.synthetic.changes import PRINTED_TAPES, TAPES, TapeStyle
 from gtslam.synthetic.floor import FLOOR_STYLES
 from gtslam.synthetic.glare import Ceiling
 from gtslam.synthetic.render import Photometry
@@ -75,6 +76,16 @@ TINY_RIG = Rig(
 PRESETS = {
     "tiny": Preset(TINY_RIG, (2.8, 2.4), 0.002, (12, 12, 12), (0.0, 0.4, 0.75)),
     "small": Preset(PAPER_RIG, (3.6, 3.0), 0.0007, (40, 40, 40), (0.0, 0.4, 0.75)),
+    # The small preset with printed marking tape laid before the last session: its lettering
+    # looks alike wherever it lies, which is where false loop closures come from.
+    "small-printed": Preset(
+        PAPER_RIG,
+        (3.6, 3.0),
+        0.0007,
+        (40, 40, 40),
+        (0.0, 0.4, 0.75),
+        tape=TapeStyle(tapes_by_session=(TAPES, TAPES, PRINTED_TAPES)),
+    ),
     "paper": Preset(
         PAPER_RIG, (5.04, 4.06), 0.0007, (236, 249, 225, 241, 230), (0.0, 0.2, 0.4, 0.6, 0.8)
     ),
