@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from gtslam.synthetic.changes import PRINTED_TAPES, TAPES, TapeStyle
 from gtslam.synthetic.floor import FLOOR_STYLES
@@ -60,17 +60,8 @@ PAPER_RIG = Rig(
 )
 
 #: The paper's camera scaled to 320x180 pixels (the same field of view), for fast tests.
-TINY_RIG = Rig(
-    width=320,
-    height=180,
-    focal_px=(232.2, 232.5),
-    principal_offset_px=(0.3, -0.5),
-    height_m=0.72,
-    forward_m=0.095,
-    left_m=-0.012,
-    pitch_deg=1.4,
-    roll_deg=0.8,
-    yaw_deg=0.6,
+TINY_RIG = replace(
+    PAPER_RIG, width=320, height=180, focal_px=(232.2, 232.5), principal_offset_px=(0.3, -0.5)
 )
 
 PRESETS = {
