@@ -1,6 +1,7 @@
 //! Place recognition: vocabulary transform, database add, and query time against database size
 //! (100 to 100 000 stored frames) with a k = 9, L = 5 vocabulary, with and without the
-//! transform of the query's descriptors (`query` and `query_bow`).
+//! transform of the query's descriptors (`query` and `query_bow`), and the exact Hamming 2-NN
+//! matcher with the ratio test (`match/ratio_1000x1000`).
 //!
 //! Inputs are "random but clustered" ORB-like descriptors: 8 192 random 256-bit prototypes, and
 //! each descriptor is a uniformly drawn prototype with 24 random bits flipped (ORB matches lie
@@ -17,7 +18,9 @@ use std::thread;
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use gtslam_bench::SplitMix64;
-use gtslam_place::{Descriptor, PlaceDatabase, QueryConfig, TrainConfig, Vocabulary};
+use gtslam_place::{
+    ratio_matches, Descriptor, PlaceDatabase, QueryConfig, TrainConfig, Vocabulary,
+};
 
 const PROTOTYPES: usize = 8192;
 const FLIPPED_BITS: usize = 24;
@@ -123,6 +126,15 @@ fn bench_place(c: &mut Criterion) {
         }
     }
     group.finish();
+
+    // The matcher of odometry and loop verification: 1 000 x 1 000 exact Hamming 2-NN (its
+    // cost does not depend on the content).
+    let other = frame(&prototypes, 8);
+    let mut matching = c.benchmark_group("match");
+    matching.bench_function("ratio_1000x1000", |b| {
+        b.iter(|| ratio_matches(black_box(&query), black_box(&other), 0.5));
+    });
+    matching.finish();
 
     let mut training = c.benchmark_group("place_train");
     training.sample_size(10);

@@ -21,6 +21,7 @@ __all__ = [
     "jih_score",
     "kl_divergence",
     "kld_score",
+    "match_ratio",
     "overlap_area",
     "overlap_areas",
 ]
@@ -148,7 +149,10 @@ class Vocabulary:
     ]: ...
     def __eq__(self, value: object, /) -> bool: ...
 
-@final
+def match_ratio(
+    query: NDArray[np.uint8], train: NDArray[np.uint8], ratio: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
+
 class PlaceDatabase:
     def __new__(cls, vocabulary: Vocabulary) -> PlaceDatabase: ...
     def add(self, descriptors: NDArray[np.uint8]) -> int: ...

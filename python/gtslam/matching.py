@@ -1,10 +1,12 @@
 """Descriptor matching with Lowe's ratio test, as the authors' ``KeypointMatcher`` (method.md §3).
 
-The default is exact brute-force Hamming kNN (k = 2), deterministic; ``method="flann"``
-reproduces the authors' published 1.0.2 matcher for comparison only: FLANN's randomised
-KD-trees over the descriptors cast to float32 (so L2 over the 32 byte values, not Hamming),
-approximate and not deterministic. Matching is one-directional: no cross-check, several query
-descriptors may match the same train descriptor.
+The default is exact brute-force Hamming kNN (k = 2) in Rust (``gtslam_place``: hardware
+popcount, query rows split over threads), deterministic and equal to OpenCV's
+``BFMatcher(NORM_HAMMING).knnMatch`` with its tie rule (the lowest train index first).
+``method="flann"`` reproduces the authors' published 1.0.2 matcher for comparison only:
+FLANN's randomised KD-trees over the descriptors cast to float32 (so L2 over the 32 byte
+values, not Hamming), approximate and not deterministic. Matching is one-directional: no
+cross-check, several query descriptors may match the same train descriptor.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam import _core
 from gtslam.features import Features
 
 __all__ = ["Matches", "match_features"]
@@ -56,18 +59,6 @@ def _descriptors(value: Features | NDArray[np.uint8], name: str) -> NDArray[np.u
     if array.ndim != 2 or array.shape[1] != 32:
         raise ValueError(f"{name} descriptors must have shape (N, 32), got {array.shape}")
     return np.ascontiguousarray(array)
-
-
-def _bruteforce(
-    query: NDArray[np.uint8], train: NDArray[np.uint8]
-) -> tuple[NDArray[Any], NDArray[Any]]:
-    """Two nearest train rows per query row by Hamming distance (ties: lower index first).
-
-    ``cv2.batchDistance`` is the kernel behind ``BFMatcher(NORM_HAMMING).knnMatch`` and returns
-    the same neighbours as arrays, without building a DMatch object per match.
-    """
-    distances, indices = cv2.batchDistance(query, train, dtype=-1, normType=cv2.NORM_HAMMING, K=2)
-    return distances.astype(np.float64), indices.astype(np.intp)
 
 
 def _flann(query: NDArray[np.uint8], train: NDArray[np.uint8]) -> tuple[NDArray[Any], NDArray[Any]]:
@@ -122,10 +113,13 @@ def match_features(
         raise ValueError(f"ratio must be in [0, 1], got {ratio}")
     if method not in ("bruteforce", "flann"):
         raise ValueError(f'method must be "bruteforce" or "flann", got {method!r}')
+    if method == "bruteforce":
+        query_idx, train_idx, distances = _core.match_ratio(q, t, ratio)
+        return Matches(query_idx.astype(np.intp), train_idx.astype(np.intp), distances)
     if len(q) == 0 or len(t) < 2:
         empty = np.empty(0, dtype=np.intp)
         return Matches(empty, empty.copy(), np.empty(0, dtype=np.float64))
-    distances, indices = (_bruteforce if method == "bruteforce" else _flann)(q, t)
+    distances, indices = _flann(q, t)
     keep = distances[:, 0] < ratio * distances[:, 1]
     return Matches(
         query_idx=np.flatnonzero(keep).astype(np.intp),

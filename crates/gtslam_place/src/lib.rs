@@ -7,6 +7,8 @@
 //!   [`BowVector::score`] is DBoW2's L1 score `1 − ½‖v − w‖₁` in `[0, 1]`.
 //! - [`PlaceDatabase`]: an inverted index over added frames whose queries cost time in
 //!   proportion to the postings of the query's words, returning the top-k [`PlaceMatch`]es.
+//! - [`two_nearest`] / [`ratio_matches`]: exact Hamming kNN with Lowe's ratio test, the
+//!   feature matcher of odometry and loop verification.
 //!
 //! Everything is deterministic: training is seeded and independent of the thread count, and
 //! query results are ordered by score, then id.
@@ -37,7 +39,7 @@
 //! assert!((hits[0].score - 1.0).abs() < 1e-12);
 //! # Ok::<(), gtslam_place::PlaceError>(())
 //! ```
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 mod bow;
@@ -46,6 +48,8 @@ mod database;
 mod dbow2;
 mod descriptor;
 mod error;
+mod knn;
+mod popcount;
 mod train;
 mod vocabulary;
 
@@ -54,5 +58,6 @@ pub use database::{PlaceDatabase, PlaceMatch, QueryConfig, DATABASE_MAGIC};
 pub use dbow2::Dbow2Vocabulary;
 pub use descriptor::{Descriptor, DESCRIPTOR_BYTES};
 pub use error::PlaceError;
+pub use knn::{ratio_matches, two_nearest, Neighbours, RatioMatch};
 pub use train::TrainConfig;
 pub use vocabulary::{TreeNode, TreeWord, Vocabulary, MAX_K, MAX_LEVELS, VOCABULARY_MAGIC};

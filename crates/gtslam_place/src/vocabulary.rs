@@ -7,6 +7,7 @@ use crate::bow::BowVector;
 use crate::codec::{Reader, Writer};
 use crate::descriptor::{Descriptor, DESCRIPTOR_BYTES};
 use crate::error::{corrupt, PlaceError};
+use crate::popcount::with_popcnt;
 
 /// First bytes of a vocabulary in gtslam's binary format.
 pub const VOCABULARY_MAGIC: [u8; 8] = *b"GTSLVOC\0";
@@ -324,6 +325,7 @@ impl Vocabulary {
     }
 
     /// The word of `descriptor`: descend to the closest child (first wins ties) until a leaf.
+    #[inline]
     pub fn word(&self, descriptor: &Descriptor) -> u32 {
         let mut node = self.nodes[0];
         while node.children > 0 {
@@ -371,14 +373,16 @@ impl Vocabulary {
     /// # Ok::<(), gtslam_place::PlaceError>(())
     /// ```
     pub fn transform(&self, descriptors: &[Descriptor]) -> BowVector {
-        let contributions: Vec<(u32, f64)> = descriptors
-            .iter()
-            .map(|d| {
-                let word = self.word(d);
-                (word, self.idf[word as usize])
-            })
-            .filter(|&(_, w)| w > 0.0)
-            .collect();
+        let contributions: Vec<(u32, f64)> = with_popcnt(|| {
+            descriptors
+                .iter()
+                .map(|d| {
+                    let word = self.word(d);
+                    (word, self.idf[word as usize])
+                })
+                .filter(|&(_, w)| w > 0.0)
+                .collect()
+        });
         BowVector::from_contributions(contributions)
     }
 

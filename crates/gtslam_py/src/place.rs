@@ -7,8 +7,8 @@
 use std::sync::{Arc, PoisonError, RwLock};
 
 use gtslam_place::{
-    BowVector, Descriptor, PlaceDatabase, PlaceError, QueryConfig, TrainConfig, Vocabulary,
-    DESCRIPTOR_BYTES,
+    ratio_matches, BowVector, Descriptor, PlaceDatabase, PlaceError, QueryConfig, TrainConfig,
+    Vocabulary, DESCRIPTOR_BYTES,
 };
 use numpy::ndarray::{Array2, Ix2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -411,8 +411,44 @@ impl PyPlaceDatabase {
     }
 }
 
+/// The arrays of `match_ratio`: query rows, train rows and Hamming distances.
+type MatchArrays<'py> = (
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<i64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
+/// Exact Hamming 2-NN of each query descriptor among the train descriptors, kept when
+/// `best < ratio * second` (Lowe); query order. Releases the GIL.
+#[pyfunction]
+fn match_ratio<'py>(
+    py: Python<'py>,
+    query: &Bound<'py, PyAny>,
+    train: &Bound<'py, PyAny>,
+    ratio: f64,
+) -> PyResult<MatchArrays<'py>> {
+    if !(0.0..=1.0).contains(&ratio) {
+        return Err(PyValueError::new_err(format!(
+            "ratio must be in [0, 1], got {ratio}"
+        )));
+    }
+    let query = descriptors(query, "query")?;
+    let train = descriptors(train, "train")?;
+    let kept = py.detach(|| ratio_matches(&query, &train, ratio));
+    let column = |f: fn(&gtslam_place::RatioMatch) -> i64| kept.iter().map(f).collect::<Vec<_>>();
+    Ok((
+        column(|m| i64::from(m.query)).into_pyarray(py),
+        column(|m| i64::from(m.train)).into_pyarray(py),
+        kept.iter()
+            .map(|m| f64::from(m.distance))
+            .collect::<Vec<_>>()
+            .into_pyarray(py),
+    ))
+}
+
 /// Adds this module's functions and classes to `_core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(match_ratio, m)?)?;
     m.add("FormatError", m.py().get_type::<FormatError>())?;
     m.add_class::<PyVocabulary>()?;
     m.add_class::<PyPlaceDatabase>()?;
