@@ -86,7 +86,8 @@ class PoseGraph:
             params.relinearizeSkip = backend.isam2_relinearize_skip
             params.setFactorization("QR")  # Cholesky throws on the fallback Σ = 50 I (measured)
             self._isam = gtsam.ISAM2(params)
-        self._estimate = gtsam.Values()
+        self._keys: set[int] = set()  # keys handed to the back end
+        self._estimate: gtsam.Values | None = gtsam.Values()  # None: recompute (iSAM2)
         self._loop_pending = False
 
     @property
@@ -95,7 +96,7 @@ class PoseGraph:
         return self._config.solver
 
     def __contains__(self, key: int) -> bool:
-        return key >= 0 and (self._estimate.exists(key) or self._pending_values.exists(key))
+        return key in self._keys or (key >= 0 and self._pending_values.exists(key))
 
     def add_prior(self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]) -> None:
         """Queue a prior on ``key`` at ``pose`` with standard deviations (x [m], y [m], theta
@@ -132,12 +133,16 @@ class PoseGraph:
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
         self._graph.push_back(self._pending)
+        new_keys = self._pending_values.keys()  # a gtsam KeyVector, not a dict view
+        self._keys.update(int(key) for key in new_keys)
         if self._isam is not None:
             self._isam.update(self._pending, self._pending_values)
             if self._loop_pending:
                 for _ in range(self._config.isam2_extra_updates):
                     self._isam.update()
-            self._estimate = self._isam.calculateEstimate()
+            # Every estimate is computed on demand: a full calculateEstimate per frame would
+            # cost time in proportion to the map.
+            self._estimate = None
         else:
             self._values.insert(self._pending_values)
             params = gtsam.LevenbergMarquardtParams()
@@ -154,28 +159,39 @@ class PoseGraph:
         self._loop_pending = False
 
     def pose(self, key: int) -> gtsam.Pose2:
-        """The current estimate of ``key`` (its queued guess if not optimised yet)."""
-        if self._estimate.exists(key):
+        """The current estimate of ``key`` (its queued guess if not optimised yet); with
+        iSAM2 one key's estimate costs the same at any map size."""
+        if key in self._keys:
+            if self._estimate is None:
+                assert self._isam is not None
+                return self._isam.calculateEstimatePose2(key)
             return self._estimate.atPose2(key)
         if self._pending_values.exists(key):
             return self._pending_values.atPose2(key)
         raise KeyError(f"no estimate for key {key}")
 
+    def _all_estimates(self) -> gtsam.Values:
+        if self._estimate is None:
+            assert self._isam is not None
+            self._estimate = self._isam.calculateEstimate()
+        return self._estimate
+
     def poses(self, keys: Sequence[int]) -> NDArray[np.float64]:
         """The estimates of ``keys`` as an ``(N, 3)`` array of x, y, theta."""
+        estimate = self._all_estimates()
         out = np.empty((len(keys), 3), dtype=np.float64)
         for row, key in enumerate(keys):
-            pose = self.pose(key)
+            pose = estimate.atPose2(key) if key in self._keys else self.pose(key)
             out[row] = (pose.x(), pose.y(), pose.theta())
         return out
 
     def marginal_covariance(self, key: int) -> NDArray[np.float64]:
         """The 3x3 marginal covariance of an optimised key (tangent order x, y, theta)."""
-        if not self._estimate.exists(key):
+        if key not in self._keys:
             raise KeyError(f"no optimised estimate for key {key}")
         if self._isam is not None:
             return np.asarray(self._isam.marginalCovariance(key), dtype=np.float64)
-        marginals = gtsam.Marginals(self._graph, self._estimate)
+        marginals = gtsam.Marginals(self._graph, self._all_estimates())
         return np.asarray(marginals.marginalCovariance(key), dtype=np.float64)
 
     @property
