@@ -137,6 +137,18 @@ def test_cli_map_in_two_runs_equals_one_run(tiny_dataset: Dataset, tmp_path: Pat
     assert _poses(tmp_path / "e" / "poses_final.csv").keys() == whole.keys()
 
 
+def test_cli_commit_every(tiny_dataset: Dataset, tmp_path: Path) -> None:
+    root, m = str(tiny_dataset.root), tmp_path / "m.db"
+    common = [root, "--method", "odometry", "--sessions", "0"]
+    assert _run(*common, "--map", str(m), "--commit-every", "5", "--out", str(tmp_path / "a")) == 0
+    with Slam.open(m, readonly=True) as slam:  # the last, partial batch was written at the end
+        assert len(slam.frames()) == len(tiny_dataset.sessions[0])
+    assert _run(*common, "--commit-every", "5", "--out", str(tmp_path / "b")) == 2  # no --map
+    for bad in ("0", "-1", "x"):
+        with pytest.raises(SystemExit):
+            _run(*common, "--map", str(m), "--commit-every", bad, "--out", str(tmp_path / "c"))
+
+
 def test_cli_unknown_session_is_an_error(tiny_dataset: Dataset, tmp_path: Path) -> None:
     argv = [str(tiny_dataset.root), "--method", "odometry", "--sessions", "0,9"]
     assert _run(*argv, "--out", str(tmp_path / "o")) == 1

@@ -1,7 +1,7 @@
 """Crash safety (issue 8, part 2): a mapping process killed with SIGKILL at random moments
-loses at most the frame in flight; the map always reopens, its frames are a prefix of the
-frames fed, and continuing it from the next unstored frame ends with the poses of one
-uninterrupted run."""
+loses at most the frame in flight (with ``commit_every=N``, at most the N - 1 buffered frames
+too); the map always reopens, its frames are a prefix of the frames fed, and continuing it
+from the next unstored frame ends with the poses of one uninterrupted run."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from gtslam import Config, Dataset, Slam
 from gtslam.runner import run_dataset
+from test_map_continue import _all_frames, _assert_same_map, _feed
 
 #: SIGKILLs per test run (the issue asks for at least 20) and the seed of their timing.
 KILLS = 24
@@ -106,3 +107,53 @@ def test_sigkill_at_random_moments_loses_at_most_the_frame_in_flight(
     # machine's speed; measured 9-12 distinct stored-frame counts on a busy 2-core machine).
     assert finished >= 2
     assert len(set(kill_points)) >= 4, kill_points
+
+
+#: Feed the first ``sys.argv[3]`` frames of the dataset to a new kld map with
+#: ``commit_every=3`` (no vocabulary: it is trained when session 0 ends), then wait to be killed.
+_BATCH_CHILD = textwrap.dedent(
+    """
+    import sys
+    import time
+
+    sys.path.insert(0, sys.argv[4])
+    from gtslam import Config, Dataset, Slam
+    from test_map_continue import _all_frames, _feed
+
+    dataset = Dataset.open(sys.argv[2])
+    slam = Slam.create(sys.argv[1], Config.default("kld"), dataset.camera, commit_every=3)
+    _feed(slam, dataset, _all_frames(dataset)[: int(sys.argv[3])])
+    print("fed", flush=True)
+    time.sleep(600)
+    """
+)
+
+
+def test_sigkill_with_commit_every_loses_only_buffered_frames(
+    tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    frames = _all_frames(tiny_dataset)
+    first = len(tiny_dataset.sessions[0])
+    stored = first + 3  # session 0 (committed by new_session), then one batch of 3
+    path = tmp_path / "map.db"
+    tests = str(Path(__file__).parent)
+    argv = [sys.executable, "-c", _BATCH_CHILD, str(path), str(tiny_dataset.root)]
+    child = subprocess.Popen(
+        [*argv, str(stored + 2), tests], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    try:
+        assert child.stdout is not None
+        assert child.stdout.readline().strip() == b"fed"
+        assert len(_sources(path)) == stored  # what a reader sees while the writer runs
+    finally:
+        child.send_signal(signal.SIGKILL)
+        _, stderr = child.communicate(timeout=120)
+    assert child.returncode == -signal.SIGKILL, stderr.decode()
+    expected = [(s, tiny_dataset.sessions[s][f].index) for s, f in frames[:stored]]
+    assert _sources(path) == expected  # the two buffered frames are lost, nothing else
+    with Slam.open(path, commit_every=3) as slam:
+        _feed(slam, tiny_dataset, frames[stored:])
+    reference = Slam(Config.default("kld"), tiny_dataset.camera)
+    _feed(reference, tiny_dataset, frames)
+    with Slam.open(path, readonly=True) as continued:
+        _assert_same_map(reference, continued)

@@ -13,6 +13,7 @@ import textwrap
 import tomllib
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from gtslam import (
@@ -28,7 +29,9 @@ from gtslam import (
 )
 from gtslam.cli import main
 from gtslam.features import extract_features
-from gtslam.mapstore import FORMAT_VERSION, MapStore
+from gtslam.mapstore import FORMAT_VERSION, MapStore, StoredFrame
+from gtslam.place import BowVector
+from gtslam.texture import HistogramAccumulator
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -128,6 +131,147 @@ def test_create_overwrite_and_empty_sessions(map_copy: Path, tiny_dataset: Datas
         slam.new_session()
         assert slam.poses().keys() == {4, 5, 6}
     assert _poses(map_copy).keys() == {4, 5, 6}
+
+
+def _stored_frames(path: Path) -> list[StoredFrame]:
+    store = MapStore.open(path, readonly=True)
+    try:
+        return [item for item in store.history() if isinstance(item, StoredFrame)]
+    finally:
+        store.close()
+
+
+@pytest.mark.parametrize("method", ["kld", "kld-gray", "jih"])
+def test_frame_histograms(method: str, tiny_dataset: Dataset, tmp_path: Path) -> None:
+    """The KLD methods store each frame's own histogram counts of the image the KLD scores."""
+    path = tmp_path / "map.db"
+    with Slam.create(path, Config.default(method), tiny_dataset.camera) as slam:
+        _feed(slam, tiny_dataset, 0, 2)
+        _feed(slam, tiny_dataset, 1, 1)
+    store = MapStore.open(path, readonly=True)
+    try:
+        histograms = store.frame_histograms()
+    finally:
+        store.close()
+    if method == "jih":
+        assert histograms == {}
+        assert all(frame.histogram is None for frame in _stored_frames(path))
+        return
+    images = [tiny_dataset.sessions[s][f].image() for s, f in ((0, 0), (0, 1), (1, 0))]
+    assert list(histograms) == [0, 1, 2]
+    for image, counts in zip(images, histograms.values(), strict=True):
+        if method == "kld-gray":
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        expected = HistogramAccumulator()
+        expected.add(image)
+        assert counts.dtype == np.uint64
+        np.testing.assert_array_equal(counts, expected.counts())
+        channels = 1 if method == "kld-gray" else 3
+        assert counts.shape == (channels, 256)
+        np.testing.assert_array_equal(
+            counts.sum(axis=1), [image.shape[0] * image.shape[1]] * channels
+        )
+
+
+def test_bow_vectors_are_stored_and_replayed(
+    stored_map: Path, vocabulary: Vocabulary, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    frames = _stored_frames(stored_map)
+    for frame in frames:
+        assert frame.bow is not None
+        expected = vocabulary.transform(frame.features.descriptors)
+        assert frame.bow.words.dtype == np.uint32
+        np.testing.assert_array_equal(frame.bow.words, expected.words)
+        np.testing.assert_array_equal(frame.bow.weights, expected.weights)
+    added: list[object] = []
+    original = PlaceDatabase.add
+    monkeypatch.setattr(
+        PlaceDatabase, "add", lambda self, item: (added.append(item), original(self, item))[1]
+    )
+    with Slam.open(stored_map, readonly=True):
+        pass
+    assert len(added) == len(frames)
+    assert all(isinstance(item, BowVector) for item in added)  # not transformed again
+
+
+def test_bow_vectors_of_the_first_session_are_written_when_it_ends(
+    tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    """Without a vocabulary the first session's frames have none until it ends (the vocabulary
+    is trained from them, stored with the next session); odometry frames never have one."""
+    for method in ("kld", "original-many", "odometry"):
+        path = tmp_path / f"{method}.db"
+        with Slam.create(path, Config.default(method), tiny_dataset.camera, commit_every=2) as slam:
+            _feed(slam, tiny_dataset, 0, 3)
+            slam.flush()
+            assert [frame.bow for frame in _stored_frames(path)] == [None] * 3
+            _feed(slam, tiny_dataset, 1, 2)
+            vocabulary = slam.vocabulary
+        frames = _stored_frames(path)
+        if method == "odometry":
+            assert [frame.bow for frame in frames] == [None] * 5
+            continue
+        assert vocabulary is not None
+        stored = [f for f in frames if f.record.session == 1 or method == "kld"]
+        assert [f.bow is None for f in frames] == [f not in stored for f in frames]
+        for frame in stored:
+            expected = vocabulary.transform(frame.features.descriptors)
+            assert frame.bow is not None
+            np.testing.assert_array_equal(frame.bow.words, expected.words)
+            np.testing.assert_array_equal(frame.bow.weights, expected.weights)
+
+
+# --- transaction batches ----------------------------------------------------------------------
+
+
+def test_commit_every_batches_frames(
+    tiny_dataset: Dataset, vocabulary: Vocabulary, tmp_path: Path
+) -> None:
+    path = tmp_path / "map.db"
+    config, camera = Config.default("kld"), tiny_dataset.camera
+    visible = []
+    with Slam.create(path, config, camera, vocabulary, commit_every=3) as slam:
+        slam.new_session(0)
+        for position in range(7):
+            frame = tiny_dataset.sessions[0][position]
+            slam.insert_frame(frame.image(), frame.pose if position == 0 else None)
+            visible.append(len(_stored_frames(path)))
+        assert visible == [0, 0, 3, 3, 3, 6, 6]  # after every 3rd frame only
+        with Slam.open(path, readonly=True) as reader:  # a reader replays what is committed
+            assert len(reader.frames()) == 6
+        slam.flush()
+        assert len(_stored_frames(path)) == 7
+        slam.flush()  # nothing buffered: nothing to do
+        _feed(slam, tiny_dataset, 0, 2, start=7)
+        assert len(_stored_frames(path)) == 7
+        slam.new_session(1)  # commits the buffered frames with the session
+        assert len(_stored_frames(path)) == 9
+        frame = tiny_dataset.sessions[1][0]
+        slam.insert_frame(frame.image(), frame.pose)
+        assert len(_stored_frames(path)) == 9
+        poses = slam.poses()
+    assert len(_stored_frames(path)) == 10  # leaving the with block flushes
+    _assert_poses_equal(_poses(path), poses)
+    with Slam.open(path, commit_every=2) as slam:  # a per-process setting, not stored
+        _feed(slam, tiny_dataset, 1, 1, start=1)
+        assert len(_stored_frames(path)) == 10
+        slam.close()
+        slam.close()  # a second close does nothing
+    assert len(_stored_frames(path)) == 11
+
+
+def test_commit_every_must_be_a_positive_integer(tiny_dataset: Dataset, tmp_path: Path) -> None:
+    path = tmp_path / "map.db"
+    config, camera = Config.default("odometry"), tiny_dataset.camera
+    for bad, error in ((0, ValueError), (-2, ValueError), (1.5, TypeError), (True, TypeError)):
+        with pytest.raises(error, match="commit_every must be a positive integer"):
+            Slam.create(path, config, camera, commit_every=bad)
+        assert not path.exists()
+    Slam.create(path, config, camera, commit_every=np.int64(4)).close()
+    with pytest.raises(ValueError, match="commit_every"):
+        Slam.open(path, commit_every=0)
+    with Slam.open(path):  # the refused open took no lock
+        pass
 
 
 # --- concurrency ------------------------------------------------------------------------------
@@ -281,6 +425,9 @@ def test_corrupt_content_fails_its_checksum(map_copy: Path) -> None:
         "UPDATE frames SET descriptors = CAST(substr(descriptors, 1, 99) || x'ff' || "
         "substr(descriptors, 101) AS BLOB) WHERE frame = 3",
         "UPDATE frames SET kld = kld + 1e-9 WHERE frame = 7",
+        "UPDATE frames SET histogram = zeroblob(length(histogram)) WHERE frame = 2",
+        "UPDATE frames SET bow_weights = zeroblob(length(bow_weights)) WHERE frame = 5",
+        "UPDATE frames SET bow_words = NULL, bow_weights = NULL WHERE frame = 6",
         "UPDATE factors SET measurement = '[0.1, 0.0, 0.0]' WHERE seq = 4",
         "UPDATE meta SET value = replace(value, 'window_frames = 30', 'window_frames = 31') "
         "WHERE key = 'config'",
@@ -327,6 +474,16 @@ def test_newer_format_is_refused(map_copy: Path) -> None:
     db.close()
     with pytest.raises(MapError, match="newer"):
         Slam.open(map_copy)
+
+
+def test_development_format_1_is_refused(map_copy: Path) -> None:
+    assert FORMAT_VERSION == 2
+    with sqlite3.connect(map_copy) as db:
+        db.execute("UPDATE meta SET value = '1' WHERE key = 'format_version'")
+    db.close()
+    for readonly in (True, False):
+        with pytest.raises(MapError, match="older development version of gtslam"):
+            Slam.open(map_copy, readonly=readonly)
 
 
 def test_store_errors_are_gtslam_errors() -> None:

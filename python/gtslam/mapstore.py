@@ -8,7 +8,11 @@ The file (stdlib :mod:`sqlite3`, WAL journal, ``synchronous=FULL``; never pickle
 - ``frames``: per frame its session and index, odometry outcome, KLD score, stage times, the
   pose estimate when it was inserted, the odometry state of its session, its ORB features
   (floor points, descriptors, keypoints), the PNG-compressed gray image (``jih`` only), the
-  dataset's (session, frame) ids when given and its verified loop-closure candidates;
+  dataset's (session, frame) ids when given, its verified loop-closure candidates, its own
+  per-channel intensity histogram counts (KLD methods: of the image the KLD scores, as uint32)
+  and its bag-of-words vector (words, weights) for the methods that close loops: from its
+  insertion when a vocabulary was known, else (not ``original-many``) from when the first
+  session ended and the vocabulary was trained (written with the next session, CRC recomputed);
 - ``factors``: every pose-graph operation (priors, between factors with their covariance and
   kernel, initial guesses, back-end updates) in insertion order, tagged with its frame.
 
@@ -17,13 +21,18 @@ baseline carry theirs), so that corrupt bytes inside a row, which SQLite's struc
 ``quick_check`` cannot see, are refused like a truncated or corrupt file: with a
 :class:`~gtslam.errors.MapError`, without writing to the file.
 
-Each frame is written in one transaction, so a frame is durable once
-:meth:`Slam.insert_frame` returns and a killed process loses at most the frame in flight.
-Reopening replays the stored operations through the same back-end updates in the same order,
-so a continued map has exactly the poses of one uninterrupted process (iSAM2's result
-depends on the update order). One process writes a map at a time (an advisory lock on
-``MAP.lock`` that the operating system releases when the writer dies); any number of
-processes may read it meanwhile.
+Frames are written in transactions of ``commit_every`` frames (``Slam.create`` /
+``Slam.open``; default 1). With 1, a frame is durable once :meth:`Slam.insert_frame` returns
+and a killed process loses at most the frame in flight. With N > 1 the frames are buffered and
+committed together when the buffer holds N (a new session, :meth:`Slam.flush` and
+:meth:`Slam.close` commit the buffer earlier), so a SIGKILL loses at most the N - 1 buffered
+frames whose ``insert_frame`` had returned, plus the frame in flight; what is stored is always
+a prefix of the frames inserted, and a reopened map continues from the first unstored frame
+exactly as an uninterrupted process would. Reopening replays the stored operations through
+the same back-end updates in the same order, so a continued map has exactly the poses of one
+uninterrupted process (iSAM2's result depends on the update order). One process writes a
+map at a time (an advisory lock on ``MAP.lock`` that the operating system releases when the
+writer dies); any number of processes may read it meanwhile, and see committed frames only.
 
 Workflow
 --------
@@ -48,7 +57,8 @@ import os
 import sqlite3
 import tomllib
 import zlib
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -63,13 +73,14 @@ from gtslam.config import BackendConfig, Config, Kernel
 from gtslam.errors import GtslamError, MapError
 from gtslam.features import Features
 from gtslam.graph import PoseGraph
-from gtslam.place import Vocabulary
+from gtslam.place import BowVector, Vocabulary
 from gtslam.slam import FrameRecord, LoopRecord, OdometryStatus, Reason, StageTimes
 
 __all__ = ["FORMAT_VERSION", "GraphOp", "MapStore", "RecordingGraph", "StoredFrame"]
 
-#: Version of the file layout; a map of a newer version is refused.
-FORMAT_VERSION = 1
+#: Version of the file layout; a map of another version is refused (version 1 came only from
+#: development builds: it lacks the frames' histograms and bag-of-words vectors).
+FORMAT_VERSION = 2
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value BLOB NOT NULL);
@@ -91,6 +102,10 @@ CREATE TABLE frames (
     source_session INTEGER,
     source_frame INTEGER,
     loops TEXT NOT NULL,
+    histogram BLOB,
+    histogram_shape TEXT,
+    bow_words BLOB,
+    bow_weights BLOB,
     crc INTEGER NOT NULL
 );
 CREATE TABLE factors (
@@ -220,7 +235,9 @@ class StoredFrame:
     session's odometry state, ``baseline`` the KLD baseline's counts after the frame when the
     frame joined the baseline (written only; :attr:`MapStore.baseline` holds the latest as
     ``(session, counts)`` after :meth:`MapStore.history`), ``gray`` the PNG gray image for
-    ``jih``.
+    ``jih``, ``histogram`` the frame's own ``(C, 256)`` counts (KLD methods) and ``bow`` its
+    bag-of-words vector (``None`` when it had none at insertion and none was stored when its
+    session ended; a replay then transforms its descriptors).
     """
 
     record: FrameRecord
@@ -231,6 +248,18 @@ class StoredFrame:
     ops: tuple[GraphOp, ...]
     gray: bytes | None = None
     baseline: NDArray[np.uint64] | None = None
+    histogram: NDArray[np.uint64] | None = None
+    bow: BowVector | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class _FrameRows:
+    """A frame encoded for the file: its ``frames`` row (with its CRC), its ``factors`` rows
+    and the ``meta`` rows it replaces (the KLD baseline)."""
+
+    frame: tuple[object, ...]
+    factors: Sequence[tuple[object, ...]]
+    meta: Sequence[tuple[str, str | bytes]]
 
 
 def _lock_path(path: Path) -> Path:
@@ -333,12 +362,23 @@ def _floats(text: str, count: int) -> tuple[float, ...]:
 
 
 class MapStore:
-    """One map file. Build with :meth:`create` or :meth:`open`; :meth:`close` when done."""
+    """One map file. Build with :meth:`create` or :meth:`open`; :meth:`close` when done.
 
-    def __init__(self, path: Path, connection: sqlite3.Connection, lock: _WriterLock | None):
+    ``commit_every`` frames are written per transaction (see the module's documentation).
+    """
+
+    def __init__(
+        self,
+        path: Path,
+        connection: sqlite3.Connection,
+        lock: _WriterLock | None,
+        commit_every: int = 1,
+    ):
         self.path = path
         self._db = connection
         self._lock = lock
+        self._commit_every = _check_commit_every(commit_every)
+        self._pending: list[_FrameRows] = []
         self._check()
         self.config, self.camera, self.vocabulary = self._read_meta()
         self.baseline: tuple[int, NDArray[np.uint64]] | None = None
@@ -358,10 +398,12 @@ class MapStore:
         camera: Camera,
         vocabulary: Vocabulary | None = None,
         overwrite: bool = False,
+        commit_every: int = 1,
     ) -> MapStore:
         """Start a new map file at ``path`` (an existing file is refused unless
         ``overwrite``). The file appears complete or not at all: it is written under a
         temporary name and renamed into place."""
+        _check_commit_every(commit_every)
         where = Path(path)
         lock = _WriterLock(where)
         try:
@@ -394,42 +436,50 @@ class MapStore:
                 os.fsync(directory)
             finally:
                 os.close(directory)
-            return cls._attach(where, lock)
+            return cls._attach(where, lock, commit_every)
         except BaseException:
             lock.release()
             raise
 
     @classmethod
-    def open(cls, path: str | PathLike[str], readonly: bool = False) -> MapStore:
+    def open(
+        cls, path: str | PathLike[str], readonly: bool = False, commit_every: int = 1
+    ) -> MapStore:
         """Open an existing map file; a writer takes the map's lock (a second is refused)."""
+        _check_commit_every(commit_every)
         where = Path(path)
         if not where.is_file():
             raise MapError(f"{where}: no such map file")
         lock = None if readonly else _WriterLock(where)
         try:
-            return cls._attach(where, lock)
+            return cls._attach(where, lock, commit_every)
         except BaseException:
             if lock is not None:
                 lock.release()
             raise
 
     @classmethod
-    def _attach(cls, where: Path, lock: _WriterLock | None) -> MapStore:
+    def _attach(cls, where: Path, lock: _WriterLock | None, commit_every: int) -> MapStore:
         """Connect to ``where`` (read-only without ``lock``) and wrap the connection, closing it
         again if that fails."""
         connection = _connect(where, readonly=lock is None)
         try:
-            return cls(where, connection, lock)
+            return cls(where, connection, lock, commit_every)
         except BaseException:
             connection.close()
             raise
 
     def close(self) -> None:
-        """Close the file and release the writer's lock."""
-        self._db.close()
-        if self._lock is not None:
-            self._lock.release()
-            self._lock = None
+        """Write the buffered frames (:meth:`flush`), close the file and release the writer's
+        lock; the file is closed and the lock released even when that write fails."""
+        try:
+            self.flush()
+        finally:
+            self._pending.clear()
+            self._db.close()
+            if self._lock is not None:
+                self._lock.release()
+                self._lock = None
 
     def _check(self) -> None:
         try:
@@ -441,7 +491,7 @@ class MapStore:
                 raise MapError(f"{self.path}: not a gtslam map (tables {sorted(tables)})")
             row = self._db.execute("SELECT value FROM meta WHERE key = 'format_version'")
             version = row.fetchone()
-        except sqlite3.Error as error:
+        except (sqlite3.Error, UnicodeDecodeError) as error:  # corrupt text cells too
             raise MapError(f"{self.path}: not a readable map file ({error})") from error
         if version is None or not str(version[0]).isdigit():
             raise MapError(f"{self.path}: the map has no valid format version")
@@ -449,6 +499,12 @@ class MapStore:
             raise MapError(
                 f"{self.path}: map format version {version[0]} is newer than this gtslam's "
                 f"({FORMAT_VERSION}); upgrade gtslam to open it"
+            )
+        if int(version[0]) < FORMAT_VERSION:
+            raise MapError(
+                f"{self.path}: map format version {version[0]} was written by an older "
+                f"development version of gtslam and cannot be read or continued by this one "
+                f"(format {FORMAT_VERSION}); start a new map"
             )
 
     def _read_meta(self) -> tuple[Config, Camera, Vocabulary | None]:
@@ -516,80 +572,165 @@ class MapStore:
                 )
         yield from items
 
+    def frame_histograms(self) -> dict[int, NDArray[np.uint64]]:
+        """Each stored frame's own ``(C, 256)`` histogram counts by frame id (KLD methods; the
+        image the KLD scores: gray for ``kld-gray``), read with :meth:`history`."""
+        return {
+            item.record.frame: item.histogram
+            for item in self.history()
+            if isinstance(item, StoredFrame) and item.histogram is not None
+        }
+
     # --- writing ----------------------------------------------------------------------------
 
-    def add_session(self, session: int, vocabulary: Vocabulary | None = None) -> None:
-        """Record a new session (and a vocabulary trained when the previous one ended)."""
-        with self._writing() as db:
+    def add_session(
+        self,
+        session: int,
+        vocabulary: Vocabulary | None = None,
+        vectors: Mapping[int, BowVector] | None = None,
+    ) -> None:
+        """Record a new session, in one transaction with the buffered frames, a vocabulary
+        trained when the previous session ended and the bag-of-words ``vectors`` (by frame
+        id) it gave that session's frames."""
+        with self._transaction() as db:
             position = db.execute("SELECT COUNT(*) FROM sessions").fetchone()[0]
             db.execute("INSERT INTO sessions VALUES (?, ?)", (position, session))
             if vocabulary is not None:
                 db.execute(
                     "INSERT OR REPLACE INTO meta VALUES ('vocabulary', ?)", (vocabulary.to_bytes(),)
                 )
+            for frame, vector in (vectors or {}).items():
+                self._set_bow(db, frame, vector)
+
+    def _set_bow(self, db: sqlite3.Connection, frame: int, vector: BowVector) -> None:
+        """Store a stored frame's bag-of-words vector, its CRC recomputed (after checking the
+        old one, so that corrupt content is never given a valid checksum)."""
+        row = db.execute("SELECT * FROM frames WHERE frame = ?", (frame,)).fetchone()
+        factors = db.execute("SELECT * FROM factors WHERE frame = ? ORDER BY seq", (frame,))
+        mine = [tuple(op[1:]) for op in factors]
+        if row is None or _crc(row[:-1], mine) != row[-1]:
+            raise MapError(f"{self.path}: frame {frame} is missing or fails its checksum")
+        updated = (*row[:-3], *_bow_columns(vector))  # the vector's columns precede the CRC
+        db.execute(
+            "UPDATE frames SET bow_words = ?, bow_weights = ?, crc = ? WHERE frame = ?",
+            (*updated[-2:], _crc(updated, mine), frame),
+        )
 
     def add_frame(self, frame: StoredFrame) -> None:
-        """Write one frame and its graph operations in one transaction."""
-        record, features = frame.record, frame.features
-        source = record.source or (None, None)
-        row = (
-            record.frame,
-            record.session,
-            record.index,
-            record.odometry,
-            _nan_to_null(record.kld),
-            json.dumps([getattr(record.times, name) for name in _TIME_FIELDS]),
-            json.dumps(frame.pose),
-            json.dumps(frame.last_transform),
-            len(features),
-            np.ascontiguousarray(features.points, dtype=np.float64).tobytes(),
-            np.ascontiguousarray(features.descriptors, dtype=np.uint8).tobytes(),
-            np.ascontiguousarray(features.keypoints_px, dtype=np.float64).tobytes(),
-            frame.gray,
-            *source,
-            json.dumps([_loop_json(loop) for loop in frame.loops]),
-        )
-        factors = [
-            (
-                record.frame,
-                op.kind,
-                op.key_a,
-                op.key_b,
-                json.dumps(op.measurement),
-                json.dumps(op.covariance),
-                op.kernel,
-                float(op.kernel_c),
-                int(op.loop),
-            )
-            for op in frame.ops
-        ]
-        with self._writing() as db:
-            values = (*row, _crc(row, factors))
-            db.execute(f"INSERT INTO frames VALUES ({', '.join('?' * len(values))})", values)
-            db.executemany(
-                "INSERT INTO factors (frame, kind, key_a, key_b, measurement, covariance, "
-                "kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                factors,
-            )
-            if frame.baseline is not None:
-                counts = np.ascontiguousarray(frame.baseline, dtype=np.uint64)
-                baseline = [counts.tobytes(), json.dumps(list(counts.shape)), str(record.session)]
-                db.executemany(
-                    "INSERT OR REPLACE INTO meta VALUES (?, ?)",
-                    [
-                        *zip(
-                            ("baseline", "baseline_shape", "baseline_session"),
-                            baseline,
-                            strict=True,
-                        ),
-                        ("baseline_crc", str(_crc(baseline))),
-                    ],
-                )
+        """Write one frame and its graph operations: buffered, and the buffer written in one
+        transaction once it holds ``commit_every`` frames (at once with the default 1)."""
+        self._check_writable()
+        self._pending.append(_frame_rows(frame))
+        if len(self._pending) >= self._commit_every:
+            self.flush()
 
-    def _writing(self) -> _Transaction:
+    def flush(self) -> None:
+        """Write the buffered frames in one transaction (nothing to do when there are none)."""
+        if self._pending:
+            with self._transaction():
+                pass
+
+    @contextmanager
+    def _transaction(self) -> Iterator[sqlite3.Connection]:
+        """A write transaction that first writes the buffered frames; they leave the buffer
+        once it commits (on a failure they stay buffered and nothing is written)."""
+        with self._writing() as db:
+            for rows in self._pending:
+                marks = ", ".join("?" * len(rows.frame))
+                db.execute(f"INSERT INTO frames VALUES ({marks})", rows.frame)
+                db.executemany(
+                    "INSERT INTO factors (frame, kind, key_a, key_b, measurement, covariance, "
+                    "kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                    rows.factors,
+                )
+                db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", rows.meta)
+            yield db
+        self._pending.clear()
+
+    def _check_writable(self) -> None:
         if self._lock is None:
             raise MapError(f"{self.path} is open read-only")
+
+    def _writing(self) -> _Transaction:
+        self._check_writable()
         return _Transaction(self._db, self.path)
+
+
+def _check_commit_every(commit_every: object) -> int:
+    """``commit_every`` itself if it is a positive integer."""
+    if isinstance(commit_every, bool) or not isinstance(commit_every, int | np.integer):
+        raise TypeError(f"commit_every must be a positive integer, got {commit_every!r}")
+    if commit_every < 1:
+        raise ValueError(f"commit_every must be a positive integer, got {commit_every}")
+    return int(commit_every)
+
+
+def _frame_rows(frame: StoredFrame) -> _FrameRows:
+    """Encode ``frame`` (its row's CRC covers the row and its factors)."""
+    record, features = frame.record, frame.features
+    source = record.source or (None, None)
+    histogram = None if frame.histogram is None else _compact_counts(frame.histogram)
+    row = (
+        record.frame,
+        record.session,
+        record.index,
+        record.odometry,
+        _nan_to_null(record.kld),
+        json.dumps([getattr(record.times, name) for name in _TIME_FIELDS]),
+        json.dumps(frame.pose),
+        json.dumps(frame.last_transform),
+        len(features),
+        np.ascontiguousarray(features.points, dtype=np.float64).tobytes(),
+        np.ascontiguousarray(features.descriptors, dtype=np.uint8).tobytes(),
+        np.ascontiguousarray(features.keypoints_px, dtype=np.float64).tobytes(),
+        frame.gray,
+        *source,
+        json.dumps([_loop_json(loop) for loop in frame.loops]),
+        None if histogram is None else histogram.tobytes(),
+        None if histogram is None else json.dumps(list(histogram.shape)),
+        *_bow_columns(frame.bow),
+    )
+    factors = [
+        (
+            record.frame,
+            op.kind,
+            op.key_a,
+            op.key_b,
+            json.dumps(op.measurement),
+            json.dumps(op.covariance),
+            op.kernel,
+            float(op.kernel_c),
+            int(op.loop),
+        )
+        for op in frame.ops
+    ]
+    meta: list[tuple[str, str | bytes]] = []
+    if frame.baseline is not None:
+        counts = np.ascontiguousarray(frame.baseline, dtype=np.uint64)
+        baseline: list[str | bytes] = [
+            counts.tobytes(),
+            json.dumps(list(counts.shape)),
+            str(record.session),
+        ]
+        keys = ("baseline", "baseline_shape", "baseline_session")
+        meta = [*zip(keys, baseline, strict=True), ("baseline_crc", str(_crc(baseline)))]
+    return _FrameRows((*row, _crc(row, factors)), factors, meta)
+
+
+def _bow_columns(bow: BowVector | None) -> tuple[bytes | None, bytes | None]:
+    """A bag-of-words vector's ``bow_words`` and ``bow_weights`` cells."""
+    if bow is None:
+        return None, None
+    words = np.ascontiguousarray(bow.words, dtype=np.uint32)
+    return words.tobytes(), np.ascontiguousarray(bow.weights, dtype=np.float64).tobytes()
+
+
+def _compact_counts(counts: NDArray[np.uint64]) -> NDArray[np.uint32]:
+    """A frame's histogram counts as uint32 (a bin holds at most the image's pixel count)."""
+    counts = np.asarray(counts)
+    if counts.size and int(counts.max()) > np.iinfo(np.uint32).max:
+        raise MapError(f"a histogram bin of {int(counts.max())} pixels does not fit in uint32")
+    return np.ascontiguousarray(counts, dtype=np.uint32)
 
 
 class _Reading:
@@ -703,7 +844,8 @@ def _op_from_row(row: Sequence[Any]) -> GraphOp:
 
 def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
     (frame, session, index, odometry, kld, times, pose, last, n, points, descriptors) = row[:11]
-    keypoints, gray, source_session, source_frame, loops = row[11:]
+    keypoints, gray, source_session, source_frame, loops = row[11:16]
+    histogram, histogram_shape, bow_words, bow_weights = row[16:]
     if odometry not in get_args(OdometryStatus):
         raise ValueError(f"unknown odometry status {odometry!r}")
     n = int(n)
@@ -731,4 +873,24 @@ def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
         tuple(_loop_from_json(item) for item in json.loads(loops)),
         tuple(ops),
         None if gray is None else bytes(gray),
+        histogram=_histogram_from_row(histogram, histogram_shape),
+        bow=_bow_from_row(bow_words, bow_weights),
     )
+
+
+def _histogram_from_row(data: Any, shape: Any) -> NDArray[np.uint64] | None:
+    """The stored histogram counts (``None`` when both columns are NULL; one NULL is corrupt)."""
+    if data is None and shape is None:
+        return None
+    dims = tuple(int(v) for v in json.loads(shape))
+    counts = _array(data, np.uint32, dims).astype(np.uint64)
+    counts.setflags(write=False)
+    return counts
+
+
+def _bow_from_row(words: Any, weights: Any) -> BowVector | None:
+    """The stored bag-of-words vector (``None`` when both columns are NULL)."""
+    if words is None and weights is None:
+        return None
+    count = len(words) // np.dtype(np.uint32).itemsize
+    return BowVector(_array(words, np.uint32, (count,)), _array(weights, np.float64, (count,)))

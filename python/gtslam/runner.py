@@ -79,6 +79,7 @@ def run_dataset(
     progress: bool = True,
     sessions: Collection[int] | None = None,
     map_path: str | PathLike[str] | None = None,
+    commit_every: int = 1,
 ) -> RunResult:
     """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar).
 
@@ -87,7 +88,8 @@ def run_dataset(
     configuration and camera must equal ``config`` and the dataset's; its own vocabulary is
     used): sessions already complete in the map are refused, and the map's last session, when
     chosen again, resumes from its first unstored frame (after a crash). The result then
-    covers every session the map holds.
+    covers every session the map holds. ``commit_every`` frames are written to the map per
+    transaction (see :meth:`Slam.create`).
 
     Raises
     ------
@@ -103,9 +105,9 @@ def run_dataset(
     if map_path is None:
         slam = Slam(config, dataset.camera, vocabulary)
     elif Path(map_path).exists():
-        slam = Slam.open(map_path, config=config, camera=dataset.camera)
+        slam = Slam.open(map_path, config=config, camera=dataset.camera, commit_every=commit_every)
     else:
-        slam = Slam.create(map_path, config, dataset.camera, vocabulary)
+        slam = Slam.create(map_path, config, dataset.camera, vocabulary, commit_every=commit_every)
     with slam:
         snapshots = slam.restored_snapshots
         stored = {key: len(value) for key, value in slam.poses().items()}

@@ -30,7 +30,7 @@ from gtslam.features import Features, extract_features
 from gtslam.geometry import overlap_area
 from gtslam.graph import PoseGraph, pose2
 from gtslam.matching import match_features
-from gtslam.place import PlaceDatabase, Vocabulary
+from gtslam.place import BowVector, PlaceDatabase, Vocabulary
 from gtslam.texture import HistogramAccumulator, jih_score, kld_score
 
 if TYPE_CHECKING:
@@ -134,8 +134,10 @@ class Slam:
     Persistent maps
     ---------------
     :meth:`create` starts a map file and :meth:`open` reopens one (:mod:`gtslam.mapstore`):
-    every frame is durable once :meth:`insert_frame` returns, and a reopened map continues
-    exactly as one uninterrupted process would. Without a map file nothing is stored.
+    every frame is durable once :meth:`insert_frame` returns (with ``commit_every=N``, once N
+    frames are buffered or at :meth:`flush`, :meth:`new_session` or :meth:`close`), and a
+    reopened map continues exactly as one uninterrupted process would. Without a map file
+    nothing is stored.
     """
 
     def __init__(
@@ -177,19 +179,29 @@ class Slam:
         camera: Camera,
         vocabulary: Vocabulary | None = None,
         overwrite: bool = False,
+        commit_every: int = 1,
     ) -> Slam:
         """A new, empty map stored in the SQLite file ``path`` (see :class:`Slam`).
+
+        ``commit_every`` frames are written per transaction (default 1: each frame is durable
+        when :meth:`insert_frame` returns). With N > 1 frames are buffered and committed
+        together once N are buffered, and by :meth:`new_session`, :meth:`flush` and
+        :meth:`close` (or leaving a ``with`` block); a killed process loses at most the N - 1
+        buffered frames whose :meth:`insert_frame` had returned, plus the frame in flight, and
+        the reopened map continues exactly from the first unstored frame.
 
         Raises
         ------
         MapError
             ``path`` exists (unless ``overwrite``), or another process writes it.
+        TypeError, ValueError
+            ``commit_every`` is not a positive integer.
         """
         from gtslam.mapstore import MapStore, RecordingGraph
 
         slam = cls(config, camera, vocabulary)
         slam._graph = RecordingGraph(config.backend)
-        slam._store = MapStore.create(path, config, camera, vocabulary, overwrite)
+        slam._store = MapStore.create(path, config, camera, vocabulary, overwrite, commit_every)
         return slam
 
     @classmethod
@@ -199,6 +211,7 @@ class Slam:
         readonly: bool = False,
         config: Config | None = None,
         camera: Camera | None = None,
+        commit_every: int = 1,
     ) -> Slam:
         """Reopen the map file ``path`` with its stored configuration, camera and vocabulary.
 
@@ -212,16 +225,20 @@ class Slam:
         config, camera : optional
             When given, they must equal the map's (a map is never continued with different
             settings).
+        commit_every : int
+            Frames written per transaction, as for :meth:`create` (not stored in the map).
 
         Raises
         ------
         MapError
-            No such file, a corrupt or truncated file, a newer format version, a differing
+            No such file, a corrupt or truncated file, another format version, a differing
             ``config`` or ``camera``, or (unless ``readonly``) another process writes the map.
+        TypeError, ValueError
+            ``commit_every`` is not a positive integer.
         """
         from gtslam.mapstore import MapStore, RecordingGraph
 
-        store = MapStore.open(path, readonly)
+        store = MapStore.open(path, readonly, commit_every)
         try:
             if config is not None and config.to_toml() != store.config.to_toml():
                 raise MapError(
@@ -240,11 +257,17 @@ class Slam:
         return slam
 
     def close(self) -> None:
-        """Close the map file (if any) and release its writer's lock; the in-memory map
-        stays readable."""
+        """Write the buffered frames (:meth:`flush`), close the map file (if any) and release
+        its writer's lock (also when that write fails); the in-memory map stays readable."""
         if self._store is not None:
-            self._store.close()
-            self._store = None
+            store, self._store = self._store, None
+            store.close()
+
+    def flush(self) -> None:
+        """Write the frames buffered by ``commit_every`` to the map file now, in one
+        transaction (nothing to do without a map file or buffered frames)."""
+        if self._store is not None:
+            self._store.flush()
 
     def __enter__(self) -> Slam:
         return self
@@ -293,7 +316,7 @@ class Slam:
                 raise ValueError(f"frame {record.frame} has no gray image")
             self._grays.append(stored.gray)
         self._features.append(stored.features)
-        self._add_to_database(record.frame)
+        self._add_to_database(record.frame, stored.bow)
         for op in stored.ops:
             op.apply(self._graph)
         self._graph.drain()  # type: ignore[attr-defined]
@@ -331,15 +354,19 @@ class Slam:
         self._writable()
         previous = self._current
         vocabulary = self._vocabulary
+        vectors: dict[int, BowVector] = {}
         if previous is not None and previous.frames:
-            self._end_session(previous)
+            vectors = self._end_session(previous)
         self._current = self._sessions[session_id] = _Session(session_id)
         if self._store is not None:
             trained = self._vocabulary if vocabulary is None else None
-            self._store.add_session(session_id, trained)
+            self._store.add_session(session_id, trained, vectors)
         return session_id
 
-    def _end_session(self, session: _Session) -> None:
+    def _end_session(self, session: _Session) -> dict[int, BowVector]:
+        """Finish ``session``; returns the bag-of-words vectors of its frames when a vocabulary
+        trained now added them to the database (they had none at insertion)."""
+        vectors: dict[int, BowVector] = {}
         needs_database = self._config.method != "odometry"
         if needs_database and self._vocabulary is None:
             settings = self._config.vocabulary
@@ -352,20 +379,33 @@ class Slam:
             self._new_database()
             if self._config.method != "original-many":
                 for frame in session.frames:
-                    self._add_to_database(frame)
+                    vector = self._bow_vector(frame)
+                    self._add_to_database(frame, vector)
+                    if vector is not None:
+                        vectors[frame] = vector
         if self._config.method == "original-many":
             self._finished[session.session_id] = self._graph.poses(session.frames)
             self._graph = type(self._graph)(self._config.backend)
             self._new_database()
+        return vectors
 
     def _new_database(self) -> None:
-        self._database = None if self._vocabulary is None else PlaceDatabase(self._vocabulary)
+        vocabulary = None if self._config.method == "odometry" else self._vocabulary
+        self._database = None if vocabulary is None else PlaceDatabase(vocabulary)
         self._database_frames = []
 
-    def _add_to_database(self, frame: int) -> None:
+    def _add_to_database(self, frame: int, vector: BowVector | None = None) -> None:
+        """Add ``frame`` to the database (its bag-of-words ``vector`` when already known)."""
         if self._database is not None:
-            self._database.add(self._features[frame].descriptors)
+            self._database.add(self._features[frame].descriptors if vector is None else vector)
             self._database_frames.append(frame)
+
+    def _bow_vector(self, frame: int) -> BowVector | None:
+        """The frame's bag-of-words vector (``None`` without a database), computed once for
+        both adding and querying."""
+        if self._database is None or self._vocabulary is None:
+            return None
+        return self._vocabulary.transform(self._features[frame].descriptors)
 
     # --- frames -----------------------------------------------------------------------------
 
@@ -419,7 +459,13 @@ class Slam:
         assert self._current is not None
         session = self._current
         frame = len(self._features)
-        kld = self._kld(image_bgr, session.session_id)
+        texture = self._kld_image(image_bgr)
+        kld = self._kld(texture, session.session_id)
+        histogram = None
+        if self._store is not None and texture is not None:  # stored per frame, for readers
+            accumulator = HistogramAccumulator()
+            accumulator.add(texture)
+            histogram = accumulator.counts()
         self._features.append(features)
         if self._config.method == "jih":
             self._grays.append(_encode_gray(image_bgr))
@@ -427,7 +473,8 @@ class Slam:
 
         loops_before = len(self._loops)
         tick = perf_counter()
-        self._add_to_database(frame)
+        vector = self._bow_vector(frame)
+        self._add_to_database(frame, vector)
         times.place_s += perf_counter() - tick
         status, guess = self._odometry(session, frame, times)
         if prior_pose is not None:
@@ -441,18 +488,24 @@ class Slam:
 
         if self._config.method in _OVERLAP_METHODS:
             self._timed_optimize(times)
-        if self._config.method != "odometry":
-            self._close_loops(frame, session.session_id, kld, times)
+        if vector is not None:
+            self._close_loops(frame, session.session_id, vector, kld, times)
         self._timed_optimize(times)
         times.total_s = perf_counter() - start
         index = len(session.frames) - 1
         record = FrameRecord(frame, session.session_id, index, status, kld, times, source)
         self._records.append(record)
         if self._store is not None:
-            self._store_frame(record, loops_before)
+            self._store_frame(record, loops_before, histogram, vector)
         return frame
 
-    def _store_frame(self, record: FrameRecord, loops_before: int) -> None:
+    def _store_frame(
+        self,
+        record: FrameRecord,
+        loops_before: int,
+        histogram: NDArray[np.uint64] | None,
+        vector: BowVector | None,
+    ) -> None:
         from gtslam.mapstore import RecordingGraph, StoredFrame
 
         assert self._current is not None
@@ -469,6 +522,8 @@ class Slam:
             tuple(self._graph.drain()),
             self._grays[record.frame] if self._config.method == "jih" else None,
             self._baseline.counts() if in_baseline and not math.isnan(record.kld) else None,
+            histogram,
+            vector,
         )
         self._store.add_frame(stored)  # type: ignore[union-attr]
 
@@ -477,13 +532,18 @@ class Slam:
         self._graph.optimize()
         times.backend_s += perf_counter() - tick
 
-    def _kld(self, image: NDArray[np.uint8], session_id: int) -> float:
-        """The frame's KLD against the pooled first-session baseline (0 in that session)."""
+    def _kld_image(self, image: NDArray[np.uint8]) -> NDArray[np.uint8] | None:
+        """The image the KLD methods score (gray for ``kld-gray``); ``None`` for the others."""
         method = self._config.method
         if method not in _KLD_METHODS:
+            return None
+        return _gray(image) if method == "kld-gray" else image
+
+    def _kld(self, image: NDArray[np.uint8] | None, session_id: int) -> float:
+        """The KLD of the frame's :meth:`_kld_image` against the pooled first-session
+        baseline (0 in that session; NaN for the methods without KLD)."""
+        if image is None:
             return math.nan
-        if method == "kld-gray":
-            image = _gray(image)
         if self._baseline_session is None:
             self._baseline_session = session_id
         if session_id == self._baseline_session:
@@ -551,15 +611,18 @@ class Slam:
         self._graph.add_between(previous, frame, transform, cov)
         return status, self._graph.pose(previous).compose(transform)
 
-    def _close_loops(self, frame: int, session_id: int, kld: float, times: StageTimes) -> None:
-        if self._database is None:
-            return
+    def _close_loops(
+        self, frame: int, session_id: int, vector: BowVector, kld: float, times: StageTimes
+    ) -> None:
+        assert self._database is not None
         config = self._config.loop
-        features = self._features[frame]
         tick = perf_counter()
-        results = self._database.query(
-            features.descriptors, top_k=None, min_score=config.bow_min_score
+        # At most window_frames results fall inside the window, so this many always hold
+        # max_candidates outside it: the same candidates as ranking every entry.
+        top_k = (
+            None if config.max_candidates is None else config.max_candidates + config.window_frames
         )
+        results = self._database.query(vector, top_k=top_k, min_score=config.bow_min_score)
         times.place_s += perf_counter() - tick
         verified = 0
         for entry, score in results:

@@ -7,7 +7,9 @@ per session, ``loops.csv``, ``times.csv`` and ``config.toml`` to DIR.
 
 ``--sessions 0,1`` feeds only those sessions; ``--map MAP.db`` keeps the map in a file
 (:mod:`gtslam.mapstore`) and continues it on the next run, so ``--sessions 0,1 --map m.db``
-then ``--sessions 2 --map m.db`` ends with the poses of ``--sessions 0,1,2``.
+then ``--sessions 2 --map m.db`` ends with the poses of ``--sessions 0,1,2``;
+``--commit-every N`` writes the map's frames N per transaction (a kill loses at most the N - 1
+buffered frames and the frame in flight; the next run continues from the first unstored one).
 """
 
 from __future__ import annotations
@@ -69,6 +71,14 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "vocabulary must match; the outputs then list every session the map holds)",
     )
     parser.add_argument(
+        "--commit-every",
+        type=_positive_int,
+        default=1,
+        metavar="N",
+        help="with --map: write N frames per transaction (default 1: every frame durable at "
+        "once; a kill loses at most the N - 1 buffered frames and the frame in flight)",
+    )
+    parser.add_argument(
         "--sessions",
         type=_session_list,
         metavar="K,L,...",
@@ -89,6 +99,9 @@ def run(args: argparse.Namespace) -> int:
     config = resolve_config(args)
     if config is None:
         return 2
+    if args.commit_every != 1 and args.map is None:
+        log.error("--commit-every needs --map")
+        return 2
     dataset = Dataset.open(args.dataset)
     continuing = args.map is not None and Path(args.map).exists()
     vocabulary = None if continuing else _vocabulary(args, dataset, config)
@@ -99,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         sessions=args.sessions,
         map_path=args.map,
+        commit_every=args.commit_every,
     )
     out = Path(args.out)
     write_outputs(out, result)
@@ -139,6 +153,16 @@ def _session_list(text: str) -> list[int]:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated session numbers, got {text!r}"
         ) from None
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return value
 
 
 def _top_keys(path: str) -> set[str]:
