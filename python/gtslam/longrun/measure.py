@@ -1,0 +1,237 @@
+"""Feed :class:`gtslam.Slam` instances a long synthetic run and measure every frame.
+
+Frames are rendered one at a time and dropped after use; rendering is never timed. A frame's
+time is the wall time of :meth:`Slam.insert_frame`, which does all of that frame's work (the
+back end is updated before it returns, so nothing is pending at the end). On every
+``orb_every``-th frame the bare ORB cost (gray conversion plus ``detectAndCompute`` with the
+same parameters) is timed on the same image: the floor no pipeline can go below.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import resource
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from time import perf_counter
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.config import Config
+from gtslam.features import extract_features
+from gtslam.longrun.scenario import LongRunScenario
+from gtslam.place import Vocabulary
+from gtslam.slam import Slam
+from gtslam.synthetic.generate import Scene
+
+__all__ = [
+    "ComparisonRun",
+    "FrameSample",
+    "LongRun",
+    "ProfileRun",
+    "run_comparison",
+    "run_long",
+    "train_vocabulary",
+]
+
+Poses = dict[int, NDArray[np.float64]]
+_PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
+
+
+@dataclass(frozen=True, slots=True)
+class FrameSample:
+    """One frame's measurements: seconds per stage (``total_s`` is the whole frame), the bare
+    ORB seconds on the same image (NaN when not sampled) and the resident memory after it."""
+
+    frame: int
+    session: int
+    total_s: float
+    features_s: float
+    match_s: float
+    place_s: float
+    estimate_s: float
+    backend_s: float
+    orb_s: float
+    rss_bytes: int
+
+
+#: The stage columns of :class:`FrameSample`, in pipeline order.
+STAGES = ("features_s", "match_s", "place_s", "estimate_s", "backend_s")
+
+
+@dataclass(slots=True)
+class ProfileRun:
+    """What one :class:`Slam` did over a run: per-frame samples, each session's estimates at
+    its end (the paper's metric), the final graph's and the accepted loop closures."""
+
+    name: str
+    config: Config
+    samples: list[FrameSample] = field(default_factory=list)
+    snapshots: Poses = field(default_factory=dict)
+    final: Poses = field(default_factory=dict)
+    loops_accepted: int = 0
+
+
+@dataclass(slots=True)
+class LongRun:
+    """A long run of one configuration; ``peak_rss_bytes`` is the process's peak resident
+    memory at its end and ``map_path`` the map file written (``None``: in memory only)."""
+
+    scenario: LongRunScenario
+    run: ProfileRun
+    truth: Poses
+    peak_rss_bytes: int
+    map_path: str | None
+
+
+@dataclass(slots=True)
+class ComparisonRun:
+    """Several configurations fed the same frames (``runs``) with the ground truth."""
+
+    scenario: LongRunScenario
+    runs: list[ProfileRun]
+    truth: Poses
+
+
+def _rss_bytes() -> int:
+    """Current resident memory of this process (Linux ``/proc``; else the peak so far)."""
+    try:
+        with open("/proc/self/statm", "rb") as statm:
+            return int(statm.read().split()[1]) * _PAGE_BYTES
+    except OSError:
+        return _peak_rss_bytes()
+
+
+def _peak_rss_bytes() -> int:
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
+
+
+def train_vocabulary(scenario: LongRunScenario, config: Config, images: int = 60) -> Vocabulary:
+    """A vocabulary trained on ``images`` frames of a different floor of the same kind (seed
+    ``scenario.seed + 1``), as a robot would ship with one: the run itself never trains."""
+    other = LongRunScenario(
+        frames=max(images, 2), sessions=1, preset=scenario.preset, seed=scenario.seed + 1
+    ).scene()
+    descriptors = [
+        extract_features(image, other.camera, config.orb).descriptors
+        for image, _ in other.frames(0)
+    ]
+    settings = config.vocabulary
+    return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
+
+
+def _feed(
+    scene: Scene,
+    slams: Sequence[Slam],
+    runs: Sequence[ProfileRun],
+    orb_every: int,
+    bar: Any,
+) -> Poses:
+    """Render every frame of ``scene`` once and insert it into each Slam; returns the truth."""
+    orb = runs[0].config.orb.create()
+    truth: Poses = {}
+    frame = 0
+    for session in range(len(scene.preset.frames)):
+        for slam in slams:
+            slam.new_session(session)
+        poses = []
+        for position, (image, pose) in enumerate(scene.frames(session)):
+            poses.append(pose)
+            orb_s = math.nan
+            if frame % orb_every == 0:
+                tick = perf_counter()
+                orb.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None)
+                orb_s = perf_counter() - tick
+            for slam, run in zip(slams, runs, strict=True):
+                tick = perf_counter()
+                slam.insert_frame(image, prior=pose if position == 0 else None)
+                total_s = perf_counter() - tick
+                t = slam.frames()[-1].times
+                run.samples.append(
+                    FrameSample(
+                        frame,
+                        session,
+                        total_s,
+                        t.features_s,
+                        t.match_s,
+                        t.place_s,
+                        t.estimate_s,
+                        t.backend_s,
+                        orb_s,
+                        _rss_bytes(),
+                    )
+                )
+            frame += 1
+            if bar is not None:
+                bar.update()
+        truth[session] = np.array(poses, dtype=np.float64)
+        for slam, run in zip(slams, runs, strict=True):
+            run.snapshots[session] = slam.poses()[session]
+    for slam, run in zip(slams, runs, strict=True):
+        run.final = slam.poses()
+        run.loops_accepted = sum(loop.accepted for loop in slam.loop_closures())
+    return truth
+
+
+def _progress(total: int, desc: str, progress: bool) -> Any:
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="frame", disable=not progress)
+
+
+def run_long(
+    scenario: LongRunScenario,
+    config: Config,
+    vocabulary: Vocabulary | None = None,
+    orb_every: int = 5,
+    map_path: str | os.PathLike[str] | None = None,
+    progress: bool = True,
+) -> LongRun:
+    """Run ``config`` over ``scenario`` (a vocabulary from :func:`train_vocabulary` unless
+    given); with ``map_path`` every frame is also written to that new map file."""
+    if isinstance(orb_every, bool) or not isinstance(orb_every, int) or orb_every < 1:
+        raise ValueError(f"orb_every must be a positive integer, got {orb_every!r}")
+    scene = scenario.scene()
+    if vocabulary is None:
+        vocabulary = train_vocabulary(scenario, config)
+    if map_path is None:
+        slam = Slam(config, scene.camera, vocabulary)
+    else:
+        slam = Slam.create(map_path, config, scene.camera, vocabulary, overwrite=True)
+    run = ProfileRun(config.method, config)
+    with slam, _progress(scenario.frames, f"bench {config.method}", progress) as bar:
+        truth = _feed(scene, [slam], [run], orb_every, bar)
+    return LongRun(
+        scenario,
+        run,
+        truth,
+        _peak_rss_bytes(),
+        None if map_path is None else str(Path(map_path)),
+    )
+
+
+def run_comparison(
+    scenario: LongRunScenario,
+    configs: dict[str, Config],
+    vocabulary: Vocabulary | None = None,
+    progress: bool = True,
+) -> ComparisonRun:
+    """Feed every configuration of ``configs`` (name -> config) the same frames of
+    ``scenario``, interleaved frame by frame so that machine load hits them alike; the bare
+    ORB cost is timed on every frame."""
+    if not configs:
+        raise ValueError("configs must name at least one configuration")
+    scene = scenario.scene()
+    first = next(iter(configs.values()))
+    if vocabulary is None:
+        vocabulary = train_vocabulary(scenario, first)
+    slams = [Slam(config, scene.camera, vocabulary) for config in configs.values()]
+    runs = [ProfileRun(name, config) for name, config in configs.items()]
+    with _progress(scenario.frames, "bench compare", progress) as bar:
+        truth = _feed(scene, slams, runs, 1, bar)
+    return ComparisonRun(scenario, runs, truth)
