@@ -6,7 +6,7 @@ BIN    := $(VENV)/bin
 # artefacts with `cargo test`; `make release` builds the optimised wheel.
 export MATURIN_PEP517_ARGS ?= --profile dev
 
-.PHONY: venv install lint rust-test py-test test demo bench wheel wheel-check clean
+.PHONY: venv install lint rust-test py-test test demo bench bench-long wheel wheel-check clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -42,6 +42,12 @@ bench: venv
 	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test]'
 	cargo bench --workspace
 	$(BIN)/pytest benches/python --benchmark-enable --benchmark-only
+
+# The long-run benchmark (issue 7): 10 000 frames in 20 sessions plus the paper-profile
+# comparison, rendered on the fly; about 30 minutes on 2 cores. Writes gtslam-bench/bench.md.
+bench-long: venv
+	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e .
+	$(BIN)/gtslam bench --out gtslam-bench
 
 wheel: venv
 	$(BIN)/maturin build --release --out dist
