@@ -11,7 +11,7 @@ import pytest
 from gtslam import Dataset, estimate_transform
 from gtslam.config import BackendConfig
 from gtslam.features import extract_features
-from gtslam.graph import PoseGraph, covariance_model, pose2
+from gtslam.graph import PoseGraph, anchor, covariance_model, pose2
 from gtslam.matching import match_features
 
 BATCH = BackendConfig(solver="batch")
@@ -128,3 +128,48 @@ def test_pose2_validates() -> None:
         pose2((0.0, math.nan, 0.0))
     with pytest.raises(ValueError, match="three"):
         pose2((0.0, 1.0))
+
+
+@pytest.mark.parametrize("kernel", ["none", "cauchy"])
+def test_anchor_equals_a_between_factor_to_a_fixed_pose(
+    kernel: str, rng: np.random.Generator
+) -> None:
+    """For every pose a, the anchor prior has the between factor's error when b is fixed."""
+    for _ in range(20):
+        b = gtsam.Pose2(*rng.uniform(-3, 3, 2), rng.uniform(-np.pi, np.pi))
+        transform = gtsam.Pose2(*rng.uniform(-0.3, 0.3, 2), rng.uniform(-np.pi, np.pi))
+        root = rng.normal(size=(3, 3)) * 0.01
+        cov = root @ root.T + 1e-6 * np.eye(3)
+        noise = covariance_model(cov, kernel, 1.0)  # type: ignore[arg-type]
+        between = gtsam.BetweenFactorPose2(1, 2, transform, noise)
+        mean, anchor_cov = anchor(b, transform, cov)
+        prior = gtsam.PriorFactorPose2(1, mean, covariance_model(anchor_cov, kernel, 1.0))  # type: ignore[arg-type]
+        np.testing.assert_allclose(anchor_cov, anchor_cov.T)
+        for scale in (0.0, 0.01, 0.5):
+            a = mean.compose(gtsam.Pose2(*(scale * rng.normal(size=3))))
+            values = gtsam.Values()
+            values.insert(1, a)
+            values.insert(2, b)
+            assert prior.error(values) == pytest.approx(between.error(values), rel=1e-9, abs=1e-12)
+
+
+def test_anchored_graph_matches_the_graph_with_the_pose_held_fixed() -> None:
+    """A chain anchored to a frozen pose equals the same chain with that pose as a variable
+    held by a (near) hard prior."""
+    backend = BackendConfig(solver="batch")
+    frozen = gtsam.Pose2(1.0, 2.0, 0.3)
+    cov = np.diag([1e-4, 2e-4, 1e-3])
+    transform = gtsam.Pose2(0.2, -0.1, 0.4)
+    anchored, linked = PoseGraph(backend), PoseGraph(backend)
+    mean, anchor_cov = anchor(frozen, transform, cov)
+    anchored.add_anchor(0, mean, anchor_cov)
+    linked.add_prior(9, frozen, (1e-9, 1e-9, 1e-9))
+    linked.insert(9, frozen)
+    linked.add_between(0, 9, transform, cov, loop=True)
+    for graph in (anchored, linked):
+        graph.add_prior(0, (0.5, 1.5, 0.0), (0.1, 0.1, 0.1))
+        graph.insert(0, (0.0, 0.0, 0.0))
+        graph.insert(1, (0.0, 0.0, 0.0))
+        graph.add_between(0, 1, (0.1, 0.0, 0.05), np.diag([1e-4, 1e-4, 1e-4]))
+        graph.optimize()
+    np.testing.assert_allclose(anchored.poses([0, 1]), linked.poses([0, 1]), atol=1e-7)

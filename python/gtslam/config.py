@@ -29,6 +29,11 @@ Default-profile choices (each differs from the paper profile; measured on the sy
   frame: same optimum, cost flat in map size (ecosystem.md §1 benchmark).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
+* ``session.freeze_finished = True`` and ``loop.max_loops = 1``: finished sessions are frozen
+  (loops to them become exact priors on the current frame) and verification stops at the
+  first accepted loop, so the cost per frame stays flat as the map grows (method.md §8.3;
+  measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor covered by many sessions
+  grew to 117 ms per frame at 1 200 frames).
 """
 
 from __future__ import annotations
@@ -163,7 +168,8 @@ class LoopConfig:
     A candidate must be at least ``window_frames`` frames older (global index), score at least
     ``bow_min_score`` in the bag-of-words database, give at least ``min_matches`` matches and
     an estimate whose (scaled) covariance has ``log10(λmax) <= max_log10_lambda``. At most
-    ``max_candidates`` candidates are verified per frame (``None``: all, as the authors do).
+    ``max_candidates`` candidates are verified per frame (``None``: all, as the authors do),
+    and verification stops once ``max_loops`` of them were accepted (``None``: never).
     ``loop_kernel`` with constant ``loop_kernel_c`` wraps loop factors (``"none"``: Gaussian).
     """
 
@@ -172,6 +178,7 @@ class LoopConfig:
     min_matches: int = 4
     max_log10_lambda: float = -3.5
     max_candidates: int | None = 5
+    max_loops: int | None = 1
     loop_kernel: Kernel = "cauchy"
     loop_kernel_c: float = 1.0
 
@@ -180,8 +187,9 @@ class LoopConfig:
         _number("loop.bow_min_score", self.bow_min_score, 0.0, strict=False)
         _integer("loop.min_matches", self.min_matches, 2)
         _number("loop.max_log10_lambda", self.max_log10_lambda)
-        if self.max_candidates is not None:
-            _integer("loop.max_candidates", self.max_candidates, 1)
+        for name in ("max_candidates", "max_loops"):
+            if getattr(self, name) is not None:
+                _integer(f"loop.{name}", getattr(self, name), 1)
         _choice("loop.loop_kernel", self.loop_kernel, ("none", "huber", "cauchy", "geman_mcclure"))
         _number("loop.loop_kernel_c", self.loop_kernel_c, 0.0)
 
@@ -243,13 +251,18 @@ class SessionConfig:
     first frame has no pose at the origin until a loop ties it to the map;
     ``odometry_fallback_variance`` of the isotropic covariance used when odometry fails
     (the previous transform is reused); ``cross_session_odometry``: add the authors' odometry
-    factor from the last frame of the previous session to the first of the next.
+    factor from the last frame of the previous session to the first of the next;
+    ``freeze_finished``: the poses of finished sessions stay as they were when the session
+    ended, and a loop closure to one anchors the current frame (an exact prior,
+    :func:`gtslam.graph.anchor`) instead of linking two variables, so that the back end's cost
+    per frame does not grow with the map.
     """
 
     prior_variance: float = 1e-5
     weak_prior_sigmas: tuple[float, float, float] = (100.0, 100.0, math.pi)
     odometry_fallback_variance: float = 50.0
     cross_session_odometry: bool = False
+    freeze_finished: bool = True
 
     def __post_init__(self) -> None:
         _number("session.prior_variance", self.prior_variance, 0.0)
@@ -260,6 +273,7 @@ class SessionConfig:
             _number("session.weak_prior_sigmas", sigma, 0.0)
         _number("session.odometry_fallback_variance", self.odometry_fallback_variance, 0.0)
         _flag("session.cross_session_odometry", self.cross_session_odometry)
+        _flag("session.freeze_finished", self.freeze_finished)
 
 
 @dataclass(frozen=True, slots=True)
@@ -331,12 +345,14 @@ class Config:
             profile="paper",
             ground=GroundConfig(projection="paper"),
             estimator=EstimatorConfig(loss="geman_mcclure", c=0.354, sigma_m=1.0, init="identity"),
-            loop=LoopConfig(max_log10_lambda=1.1, max_candidates=None, loop_kernel="none"),
+            loop=LoopConfig(
+                max_log10_lambda=1.1, max_candidates=None, max_loops=None, loop_kernel="none"
+            ),
             texture=TextureConfig(jih_bins=10),
             backend=BackendConfig(
                 solver="batch", isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10
             ),
-            session=SessionConfig(cross_session_odometry=True),
+            session=SessionConfig(cross_session_odometry=True, freeze_finished=False),
         )
 
     @classmethod

@@ -2,7 +2,8 @@
 
 Keys are global integer frame ids (the session of each frame lives in the caller's table).
 Factors and initial guesses are queued with :meth:`PoseGraph.add_prior`,
-:meth:`~PoseGraph.add_between` and :meth:`~PoseGraph.insert`; :meth:`~PoseGraph.optimize`
+:meth:`~PoseGraph.add_between`, :meth:`~PoseGraph.add_anchor` (a loop closure to a frozen pose)
+and :meth:`~PoseGraph.insert`; :meth:`~PoseGraph.optimize`
 hands them to the back end: an iSAM2 update (``solver="isam2"``, only the new keys' guesses),
 or a full Levenberg-Marquardt optimisation of the whole graph warm-started from the previous
 solution (``solver="batch"``, the authors' behaviour).
@@ -19,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import BackendConfig, Kernel
 
-__all__ = ["PoseGraph", "covariance_model", "pose2"]
+__all__ = ["PoseGraph", "anchor", "covariance_model", "pose2"]
 
 
 def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
@@ -62,6 +63,21 @@ def covariance_model(
     if kernel not in estimators:
         raise ValueError(f"unknown robust kernel {kernel!r}")
     return gtsam.noiseModel.Robust.Create(estimators[kernel].Create(kernel_c), gaussian)
+
+
+def anchor(
+    frozen: gtsam.Pose2, pose_b_in_a: ArrayLike | gtsam.Pose2, cov: ArrayLike
+) -> tuple[gtsam.Pose2, NDArray[np.float64]]:
+    """The prior on pose a that equals ``BetweenFactorPose2(a, b, T, cov)`` with b held at
+    ``frozen``: mean ``b T⁻¹`` and covariance ``Ad_T cov Ad_Tᵀ``.
+
+    Exact, not linearised: with a = (b T⁻¹) Exp(δ), the between factor's error is
+    Log(T⁻¹ Exp(-δ) T) = -Ad_{T⁻¹} δ, so both factors have the same whitened error for every a.
+    """
+    transform = pose2(pose_b_in_a)
+    adjoint = np.asarray(transform.AdjointMap(), dtype=np.float64)
+    covariance = adjoint @ np.asarray(cov, dtype=np.float64) @ adjoint.T
+    return frozen.compose(transform.inverse()), (covariance + covariance.T) / 2
 
 
 class PoseGraph:
@@ -121,6 +137,21 @@ class PoseGraph:
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending |= loop
         self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(pose_b_in_a), noise))
+
+    def add_anchor(
+        self,
+        key: int,
+        pose: ArrayLike | gtsam.Pose2,
+        cov: ArrayLike,
+        kernel: Kernel = "none",
+        kernel_c: float = 1.0,
+    ) -> None:
+        """Queue a loop closure to a frozen pose as a prior on ``key`` at ``pose`` with full
+        covariance ``cov`` and an optional robust kernel (see :func:`anchor`); iSAM2 runs its
+        extra updates after it as after any loop."""
+        noise = covariance_model(cov, kernel, kernel_c)
+        self._loop_pending = True
+        self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
 
     def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
         """Queue the initial guess of a new key."""

@@ -13,8 +13,9 @@ The file (stdlib :mod:`sqlite3`, WAL journal, ``synchronous=FULL``; never pickle
   and its bag-of-words vector (words, weights) for the methods that close loops: from its
   insertion when a vocabulary was known, else (not ``original-many``) from when the first
   session ended and the vocabulary was trained (written with the next session, CRC recomputed);
-- ``factors``: every pose-graph operation (priors, between factors with their covariance and
-  kernel, initial guesses, back-end updates) in insertion order, tagged with its frame.
+- ``factors``: every pose-graph operation (priors, between factors and anchors with their
+  covariance and kernel, initial guesses, back-end updates) in insertion order, tagged with
+  its frame.
 
 Each frame row carries a CRC-32 of its content and its factors (the header and the KLD
 baseline carry theirs), so that corrupt bytes inside a row, which SQLite's structural
@@ -135,15 +136,16 @@ _DECODE_ERRORS = (
 )
 _TIME_FIELDS = ("features_s", "match_s", "place_s", "estimate_s", "backend_s", "total_s")
 
-OpKind = Literal["prior", "between", "guess", "update"]
+OpKind = Literal["prior", "between", "anchor", "guess", "update"]
 
 
 @dataclass(frozen=True, slots=True)
 class GraphOp:
     """One pose-graph operation as :class:`RecordingGraph` saw it.
 
-    ``measurement`` is the pose (x, y, theta) of a prior, between factor or guess;
-    ``covariance`` the prior's sigmas (3) or the between factor's row-major covariance (9).
+    ``measurement`` is the pose (x, y, theta) of a prior, between factor, anchor or guess;
+    ``covariance`` the prior's sigmas (3) or the between factor's or anchor's row-major
+    covariance (9).
     """
 
     kind: OpKind
@@ -170,6 +172,9 @@ class GraphOp:
                 self.kernel_c,
                 self.loop,
             )
+        elif self.kind == "anchor":
+            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
+            graph.add_anchor(self.key_a, self.measurement, cov, self.kernel, self.kernel_c)
         elif self.kind == "guess":
             graph.insert(self.key_a, self.measurement)
         else:
@@ -212,6 +217,20 @@ class RecordingGraph(PoseGraph):
         measurement = _triple(pose_b_in_a)
         op = GraphOp("between", int(key_a), int(key_b), measurement, flat, kernel, kernel_c, loop)
         self.ops.append(op)
+
+    def add_anchor(
+        self,
+        key: int,
+        pose: ArrayLike | gtsam.Pose2,
+        cov: ArrayLike,
+        kernel: Kernel = "none",
+        kernel_c: float = 1.0,
+    ) -> None:
+        super().add_anchor(key, pose, cov, kernel, kernel_c)
+        flat = tuple(float(v) for v in np.asarray(cov, dtype=np.float64).reshape(9))
+        self.ops.append(
+            GraphOp("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
+        )
 
     def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
         super().insert(key, guess)
@@ -829,7 +848,13 @@ def _op_from_row(row: Sequence[Any]) -> GraphOp:
     kind, key_a, key_b, measurement, covariance, kernel, kernel_c, loop = row[1:]
     if kind not in get_args(OpKind) or kernel not in get_args(Kernel):
         raise ValueError(f"unknown factor kind {kind!r} or kernel {kernel!r}")
-    sizes = {"prior": (3, 3), "between": (3, 9), "guess": (3, 0), "update": (0, 0)}[kind]
+    sizes = {
+        "prior": (3, 3),
+        "between": (3, 9),
+        "anchor": (3, 9),
+        "guess": (3, 0),
+        "update": (0, 0),
+    }[kind]
     return GraphOp(
         kind,
         int(key_a),

@@ -28,7 +28,7 @@ from gtslam.errors import EstimationError, FrameError, GtslamError, MapError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.features import Features, extract_features
 from gtslam.geometry import overlap_area
-from gtslam.graph import PoseGraph, pose2
+from gtslam.graph import PoseGraph, anchor, pose2
 from gtslam.matching import match_features
 from gtslam.place import BowVector, PlaceDatabase, Vocabulary
 from gtslam.texture import HistogramAccumulator, jih_score, kld_score
@@ -624,15 +624,18 @@ class Slam:
         )
         results = self._database.query(vector, top_k=top_k, min_score=config.bow_min_score)
         times.place_s += perf_counter() - tick
-        verified = 0
+        verified = accepted = 0
         for entry, score in results:
             candidate = self._database_frames[entry]
             if frame - candidate < config.window_frames:
                 continue
             if config.max_candidates is not None and verified >= config.max_candidates:
                 break
+            if config.max_loops is not None and accepted >= config.max_loops:
+                break
             verified += 1
             record = self._verify(frame, session_id, candidate, score, kld, times)
+            accepted += record.accepted
             self._loops.append(record)
 
     def _verify(
@@ -660,15 +663,13 @@ class Slam:
         cov = np.asarray(estimate.cov, dtype=np.float64) * scale
         log10_lambda = float(np.log10(np.linalg.eigvalsh(cov).max()))
         accepted = log10_lambda <= config.loop.max_log10_lambda
-        if accepted:
+        kernel, kernel_c = config.loop.loop_kernel, config.loop.loop_kernel_c
+        if accepted and config.session.freeze_finished and cand_session != session_id:
+            mean, anchor_cov = anchor(self._graph.pose(candidate), estimate.pose, cov)
+            self._graph.add_anchor(frame, mean, anchor_cov, kernel, kernel_c)
+        elif accepted:
             self._graph.add_between(
-                frame,
-                candidate,
-                estimate.pose,
-                cov,
-                config.loop.loop_kernel,
-                config.loop.loop_kernel_c,
-                loop=True,
+                frame, candidate, estimate.pose, cov, kernel, kernel_c, loop=True
             )
         x, y, theta = (float(v) for v in estimate.pose)
         return LoopRecord(
