@@ -65,7 +65,13 @@ def test_isam2_and_batch_agree(rng: np.random.Generator) -> None:
     seed = int(rng.integers(1 << 30))
     batch, truth = _loop_graph(BATCH, np.random.default_rng(seed))
     # relinearising every variable, iSAM2 reaches batch LM's optimum
-    tight = replace(ISAM2, isam2_relinearize_threshold=1e-9, isam2_extra_updates=5)
+    tight = replace(
+        ISAM2,
+        isam2_relinearize_threshold=1e-9,
+        isam2_relinearize_skip=1,
+        isam2_partial_relinearization_check=False,
+        isam2_extra_updates=5,
+    )
     isam2, _ = _loop_graph(tight, np.random.default_rng(seed))
     keys = list(range(12))
     # (to batch LM's own convergence: relative error tolerance 1e-5)

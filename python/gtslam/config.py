@@ -25,8 +25,10 @@ Default-profile choices (each differs from the paper profile; measured on the sy
   instead of corrupting the map (method.md §8.1 item 6; ecosystem.md §1: Cauchy was the best
   single kernel against gross outliers).
 * ``texture.jih_bins = 256``: the paper's prose (the code's 10 bins can only inflate Σ 1-2x).
-* ``backend``: iSAM2 (relinearise threshold 0.01, every update) instead of batch LM after every
-  frame: same optimum, cost flat in map size (ecosystem.md §1 benchmark).
+* ``backend``: iSAM2 (relinearise threshold 0.01, checked every 10 updates on the touched
+  cliques only) instead of batch LM after every frame: same optimum, cost flat in map size
+  (checking every variable on every update grew from 0.25 to 2.7 ms per update over 10 000
+  poses in 20 sessions; every 10th update on the touched cliques stayed at 0.1-0.2 ms).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
 * ``session.freeze_finished = True`` and ``loop.max_loops = 1``: finished sessions are frozen
@@ -217,14 +219,17 @@ class BackendConfig:
 
     ``solver``: ``"isam2"`` (incremental) or ``"batch"`` (Levenberg-Marquardt over the whole
     graph after every frame, warm-started; the authors'). iSAM2: relinearisation threshold and
-    skip, and ``isam2_extra_updates`` empty updates after each update that adds loop factors.
+    skip, whether only the cliques an update touches are checked for relinearisation (GTSAM's
+    ``enablePartialRelinearizationCheck``; checking every variable costs time in proportion to
+    the map), and ``isam2_extra_updates`` empty updates after each update that adds loops.
     LM: iteration cap, relative and absolute error tolerances and initial lambda (GTSAM's
     defaults in the paper profile).
     """
 
     solver: Literal["isam2", "batch"] = "isam2"
     isam2_relinearize_threshold: float = 0.01
-    isam2_relinearize_skip: int = 1
+    isam2_relinearize_skip: int = 10
+    isam2_partial_relinearization_check: bool = True
     isam2_extra_updates: int = 1
     lm_max_iterations: int = 100
     lm_relative_error_tol: float = 1e-5
@@ -235,6 +240,10 @@ class BackendConfig:
         _choice("backend.solver", self.solver, ("isam2", "batch"))
         _number("backend.isam2_relinearize_threshold", self.isam2_relinearize_threshold, 0.0)
         _integer("backend.isam2_relinearize_skip", self.isam2_relinearize_skip, 1)
+        _flag(
+            "backend.isam2_partial_relinearization_check",
+            self.isam2_partial_relinearization_check,
+        )
         _integer("backend.isam2_extra_updates", self.isam2_extra_updates, 0)
         _integer("backend.lm_max_iterations", self.lm_max_iterations, 1)
         _number("backend.lm_relative_error_tol", self.lm_relative_error_tol, 0.0)
@@ -350,7 +359,10 @@ class Config:
             ),
             texture=TextureConfig(jih_bins=10),
             backend=BackendConfig(
-                solver="batch", isam2_relinearize_threshold=0.1, isam2_relinearize_skip=10
+                solver="batch",
+                isam2_relinearize_threshold=0.1,
+                isam2_relinearize_skip=10,
+                isam2_partial_relinearization_check=False,
             ),
             session=SessionConfig(cross_session_odometry=True, freeze_finished=False),
         )

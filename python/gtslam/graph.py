@@ -100,6 +100,7 @@ class PoseGraph:
             params = gtsam.ISAM2Params()
             params.setRelinearizeThreshold(backend.isam2_relinearize_threshold)
             params.relinearizeSkip = backend.isam2_relinearize_skip
+            params.enablePartialRelinearizationCheck = backend.isam2_partial_relinearization_check
             params.setFactorization("QR")  # Cholesky throws on the fallback Σ = 50 I (measured)
             self._isam = gtsam.ISAM2(params)
         self._keys: set[int] = set()  # keys handed to the back end
