@@ -146,13 +146,18 @@ def test_bench_command_writes_its_outputs(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "flags",
-    [
-        ["--frames", "0", "--compare-frames", "0"],
-        ["--frames", "3", "--sessions", "2"],
-        ["--window", "0"],
-    ],
+    "flags", [["--frames", "0", "--compare-frames", "0"], ["--frames", "3", "--sessions", "2"]]
 )
 def test_bench_command_rejects_bad_arguments(flags: list[str], tmp_path: Path) -> None:
     assert main(["bench", "--preset", "tiny", *flags, "--out", str(tmp_path / "b")]) == 2
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("flag", ["--window", "--orb-every", "--sessions"])
+def test_bench_command_rejects_non_positive_counts(
+    flag: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_info:
+        main(["bench", flag, "0", "--out", str(tmp_path / "b")])
+    assert exit_info.value.code == 2
+    assert "expected a positive integer" in capsys.readouterr().err

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES
+from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, positive
 from gtslam.commands.synth import PRESET_CHOICES
 
 log = logging.getLogger(__name__)
@@ -25,7 +25,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         ),
     )
     parser.add_argument("--frames", type=int, default=10_000, help="long-run frames (0: skip)")
-    parser.add_argument("--sessions", type=int, default=20, help="long-run sessions (20)")
+    parser.add_argument("--sessions", type=positive, default=20, help="long-run sessions (20)")
     parser.add_argument(
         "--compare-frames",
         type=int,
@@ -39,8 +39,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--final-coverage", type=float, default=0.4, help="tape cover in the last session (0.4)"
     )
     parser.add_argument("--seed", type=int, default=0, help="scene seed (default: 0)")
-    parser.add_argument("--orb-every", type=int, default=5, help="time bare ORB every Nth frame")
-    parser.add_argument("--window", type=int, default=500, help="frames per reported window")
+    parser.add_argument(
+        "--orb-every", type=positive, default=5, help="time bare ORB every Nth frame"
+    )
+    parser.add_argument("--window", type=positive, default=500, help="frames per window")
     parser.add_argument("--map", metavar="MAP.db", help="also write the long run to this map file")
     parser.add_argument("--out", default="gtslam-bench", help="output directory")
     parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
@@ -59,9 +61,6 @@ def run(args: argparse.Namespace) -> int:
 
     if args.frames == 0 and args.compare_frames == 0:
         log.error("nothing to do: --frames and --compare-frames are both 0")
-        return 2
-    if args.window < 1:
-        log.error("--window must be positive, got %d", args.window)
         return 2
     try:
         long_scenario = (

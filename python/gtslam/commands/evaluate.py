@@ -13,7 +13,7 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES
+from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, positive
 
 if TYPE_CHECKING:
     from gtslam.evaluation.pipeline import EvaluationOptions
@@ -45,17 +45,6 @@ def positive_float(text: str) -> float:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
         raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
-    return value
-
-
-def positive(text: str) -> int:
-    """A positive integer (argparse type)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
     return value
 
 

@@ -72,7 +72,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument(
         "--commit-every",
-        type=_positive_int,
+        type=positive,
         default=1,
         metavar="N",
         help="with --map: write N frames per transaction (default 1: every frame durable at "
@@ -155,7 +155,8 @@ def _session_list(text: str) -> list[int]:
         ) from None
 
 
-def _positive_int(text: str) -> int:
+def positive(text: str) -> int:
+    """A positive integer (argparse type)."""
     try:
         value = int(text)
     except ValueError:

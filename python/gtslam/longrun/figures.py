@@ -53,8 +53,11 @@ def long_run_figure(
     stages.set(xlabel="frame index", ylabel="median time [ms]", title="Stages (window medians)")
     memory.plot(centres, [r["rss_mb"] for r in rows], ".-")
     memory.set(xlabel="frame index", ylabel="resident memory [MB]", title="Process memory")
+    from matplotlib.ticker import MaxNLocator
+
     sessions = sorted(session_rmse_mm)
     accuracy.bar(sessions, [session_rmse_mm[s] for s in sessions])
+    accuracy.xaxis.set_major_locator(MaxNLocator(integer=True))
     accuracy.set(
         xlabel="session", ylabel="position RMSE [mm]", title="Accuracy (end-of-session estimates)"
     )
