@@ -100,7 +100,8 @@ pub fn two_nearest(query: &[Descriptor], train: &[Descriptor]) -> Vec<Neighbours
 /// use gtslam_place::{ratio_matches, Descriptor};
 ///
 /// let d = |b: u8| Descriptor::from_bytes(&[b; 32]);
-/// let kept = ratio_matches(&[d(0b0001), d(0b0011)], &[d(0b0001), d(0b1110)], 0.5);
+/// // Row 1 is 64 bits from both train rows: ambiguous, so the ratio test drops it.
+/// let kept = ratio_matches(&[d(0b0001), d(0b0111)], &[d(0b0001), d(0b1110)], 0.5);
 /// assert_eq!(kept.len(), 1);
 /// assert_eq!((kept[0].query, kept[0].train, kept[0].distance), (0, 0, 0));
 /// ```
