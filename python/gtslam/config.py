@@ -31,11 +31,13 @@ Default-profile choices (each differs from the paper profile; measured on the sy
   poses in 20 sessions; every 10th update on the touched cliques stayed at 0.1-0.2 ms).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
-* ``session.freeze_finished = True`` and ``loop.max_loops = 1``: finished sessions are frozen
-  (loops to them become exact priors on the current frame) and verification stops at the
-  first accepted loop, so the cost per frame stays flat as the map grows (method.md §8.3;
-  measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor covered by many sessions
-  grew to 117 ms per frame at 1 200 frames).
+* ``session.live_sessions = 2`` and ``loop.max_loops = 1``: only the current and the previous
+  session are optimised jointly, older ones are frozen (loops to them become exact priors on
+  the current frame), and verification stops at the first accepted loop, so the cost per
+  frame stays flat as the map grows (method.md §8.3; measured in ``benches/RESULTS.md``:
+  iSAM2 re-eliminating a floor covered by many sessions grew to 117 ms per frame at 1 200
+  frames). The previous session stays live so that the next one still refines it (freezing
+  every finished session cost 0.5 mm on the small preset).
 """
 
 from __future__ import annotations
@@ -261,17 +263,17 @@ class SessionConfig:
     ``odometry_fallback_variance`` of the isotropic covariance used when odometry fails
     (the previous transform is reused); ``cross_session_odometry``: add the authors' odometry
     factor from the last frame of the previous session to the first of the next;
-    ``freeze_finished``: the poses of finished sessions stay as they were when the session
-    ended, and a loop closure to one anchors the current frame (an exact prior,
-    :func:`gtslam.graph.anchor`) instead of linking two variables, so that the back end's cost
-    per frame does not grow with the map.
+    ``live_sessions``: how many of the most recent sessions (the current one included) are
+    optimised jointly (``None``: all). Older sessions keep their poses, and a loop closure to
+    one anchors the current frame (an exact prior, :func:`gtslam.graph.anchor`) instead of
+    linking two variables, so that the back end's cost per frame does not grow with the map.
     """
 
     prior_variance: float = 1e-5
     weak_prior_sigmas: tuple[float, float, float] = (100.0, 100.0, math.pi)
     odometry_fallback_variance: float = 50.0
     cross_session_odometry: bool = False
-    freeze_finished: bool = True
+    live_sessions: int | None = 2
 
     def __post_init__(self) -> None:
         _number("session.prior_variance", self.prior_variance, 0.0)
@@ -282,7 +284,8 @@ class SessionConfig:
             _number("session.weak_prior_sigmas", sigma, 0.0)
         _number("session.odometry_fallback_variance", self.odometry_fallback_variance, 0.0)
         _flag("session.cross_session_odometry", self.cross_session_odometry)
-        _flag("session.freeze_finished", self.freeze_finished)
+        if self.live_sessions is not None:
+            _integer("session.live_sessions", self.live_sessions, 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -364,7 +367,7 @@ class Config:
                 isam2_relinearize_skip=10,
                 isam2_partial_relinearization_check=False,
             ),
-            session=SessionConfig(cross_session_odometry=True, freeze_finished=False),
+            session=SessionConfig(cross_session_odometry=True, live_sessions=None),
         )
 
     @classmethod

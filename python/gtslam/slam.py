@@ -664,7 +664,7 @@ class Slam:
         log10_lambda = float(np.log10(np.linalg.eigvalsh(cov).max()))
         accepted = log10_lambda <= config.loop.max_log10_lambda
         kernel, kernel_c = config.loop.loop_kernel, config.loop.loop_kernel_c
-        if accepted and config.session.freeze_finished and cand_session != session_id:
+        if accepted and self._frozen(cand_session):
             mean, anchor_cov = anchor(self._graph.pose(candidate), estimate.pose, cov)
             self._graph.add_anchor(frame, mean, anchor_cov, kernel, kernel_c)
         elif accepted:
@@ -686,6 +686,14 @@ class Slam:
             accepted,
             "accepted" if accepted else "covariance",
         )
+
+    def _frozen(self, session_id: int) -> bool:
+        """Whether ``session_id`` is older than the ``session.live_sessions`` most recent."""
+        live = self._config.session.live_sessions
+        if live is None:
+            return False
+        order = list(self._sessions)
+        return order.index(session_id) <= len(order) - 1 - live
 
     def _cov_scale(
         self, frame: int, candidate: int, session_id: int, cand_session: int, kld: float
