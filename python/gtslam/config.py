@@ -31,13 +31,14 @@ Default-profile choices (each differs from the paper profile; measured on the sy
   poses in 20 sessions; every 10th update on the touched cliques stayed at 0.1-0.2 ms).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
-* ``session.live_sessions = 2`` and ``loop.max_loops = 1``: only the current and the previous
-  session are optimised jointly, older ones are frozen (loops to them become exact priors on
-  the current frame), and verification stops at the first accepted loop, so the cost per
-  frame stays flat as the map grows (method.md §8.3; measured in ``benches/RESULTS.md``:
-  iSAM2 re-eliminating a floor covered by many sessions grew to 117 ms per frame at 1 200
-  frames). The previous session stays live so that the next one still refines it (freezing
-  every finished session cost 0.5 mm on the small preset).
+* ``session.live_sessions = 1`` and ``loop.max_loops = 1``: only the current session is
+  optimised, finished ones are frozen (loops to them become exact priors on the current
+  frame), and verification stops at the first accepted loop, so the cost per frame stays flat
+  as the map grows (method.md §8.3; measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a
+  floor covered by many sessions grew to 117 ms per frame at 1 200 frames). The price: a
+  session is not refined by later ones (small preset: 1.5 mm instead of 1.0 mm, because its
+  first session closes no loop of its own); ``live_sessions = 2`` keeps the previous session
+  live (1.0 mm there), but two live sessions of 500 frames cost hundreds of ms per frame.
 """
 
 from __future__ import annotations
@@ -273,7 +274,7 @@ class SessionConfig:
     weak_prior_sigmas: tuple[float, float, float] = (100.0, 100.0, math.pi)
     odometry_fallback_variance: float = 50.0
     cross_session_odometry: bool = False
-    live_sessions: int | None = 2
+    live_sessions: int | None = 1
 
     def __post_init__(self) -> None:
         _number("session.prior_variance", self.prior_variance, 0.0)
