@@ -7,7 +7,7 @@
 
 use rayon::prelude::*;
 
-use crate::popcount::with_popcnt;
+use crate::popcount::popcnt_kernel;
 use crate::Descriptor;
 
 /// Query rows per parallel work item.
@@ -46,7 +46,8 @@ pub struct RatioMatch {
     pub distance: u32,
 }
 
-#[inline]
+#[allow(clippy::inline_always)] // compiled inside the popcnt kernel
+#[inline(always)]
 fn nearest_two(query: &Descriptor, train: &[Descriptor]) -> Neighbours {
     let mut out = Neighbours::NONE;
     for (j, candidate) in train.iter().enumerate() {
@@ -81,14 +82,17 @@ pub fn two_nearest(query: &[Descriptor], train: &[Descriptor]) -> Vec<Neighbours
     let mut out = vec![Neighbours::NONE; query.len()];
     out.par_chunks_mut(CHUNK)
         .zip(query.par_chunks(CHUNK))
-        .for_each(|(found, rows)| {
-            with_popcnt(|| {
-                for (slot, row) in found.iter_mut().zip(rows) {
-                    *slot = nearest_two(row, train);
-                }
-            });
-        });
+        .for_each(|(found, rows)| nearest_rows(rows, train, found));
     out
+}
+
+popcnt_kernel! {
+    /// [`nearest_two`] of each of `rows`, into `found`.
+    fn nearest_rows(rows: &[Descriptor], train: &[Descriptor], found: &mut [Neighbours]) -> () {
+        for (slot, row) in found.iter_mut().zip(rows) {
+            *slot = nearest_two(row, train);
+        }
+    }
 }
 
 /// Lowe's ratio test over [`two_nearest`]: query row `i` is matched to its nearest train row

@@ -1,26 +1,36 @@
 //! Runtime dispatch to the CPU's `popcnt` instruction for Hamming-distance loops.
 //!
 //! The wheel targets baseline x86-64, where `u64::count_ones` compiles to a dozen bit-twiddling
-//! instructions. [`with_popcnt`] runs a closure inside a function compiled with the `popcnt`
-//! target feature when the CPU has it (every x86-64 CPU since 2008), so the inlined
-//! [`crate::Descriptor::distance`] calls in the closure become four `popcnt` instructions.
+//! instructions. [`popcnt_kernel!`] defines a function whose body is compiled twice: once with
+//! the `popcnt` target feature, taken when the CPU has it (every x86-64 CPU since 2008), and
+//! once portably. The body and the distance helpers it calls must be `#[inline(always)]` so
+//! that they are compiled inside the feature-enabled copy.
 
-/// Runs `f`, compiled with hardware popcount where the CPU supports it.
-#[inline]
-pub(crate) fn with_popcnt<R>(f: impl FnOnce() -> R) -> R {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("popcnt") {
-            #[allow(unsafe_code)]
-            // SAFETY: the CPU supports `popcnt`, the only feature `call_popcnt` enables.
-            return unsafe { call_popcnt(f) };
+/// Defines `fn $name(args) -> ret { body }` with the body compiled for hardware popcount
+/// where the CPU supports it (the only `unsafe` in the core crates).
+macro_rules! popcnt_kernel {
+    ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
+        $(#[$meta])*
+        fn $name($($arg: $ty),*) -> $ret {
+            #[allow(clippy::inline_always)] // the body must be compiled inside `fast`
+            #[inline(always)]
+            fn body($($arg: $ty),*) -> $ret $body
+
+            #[cfg(target_arch = "x86_64")]
+            {
+                #[target_feature(enable = "popcnt")]
+                fn fast($($arg: $ty),*) -> $ret {
+                    body($($arg),*)
+                }
+                if std::arch::is_x86_feature_detected!("popcnt") {
+                    #[allow(unsafe_code)]
+                    // SAFETY: the CPU supports `popcnt`, the only feature `fast` enables.
+                    return unsafe { fast($($arg),*) };
+                }
+            }
+            body($($arg),*)
         }
-    }
-    f()
+    };
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "popcnt")]
-fn call_popcnt<R>(f: impl FnOnce() -> R) -> R {
-    f()
-}
+pub(crate) use popcnt_kernel;

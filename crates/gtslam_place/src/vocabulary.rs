@@ -7,7 +7,7 @@ use crate::bow::BowVector;
 use crate::codec::{Reader, Writer};
 use crate::descriptor::{Descriptor, DESCRIPTOR_BYTES};
 use crate::error::{corrupt, PlaceError};
-use crate::popcount::with_popcnt;
+use crate::popcount::popcnt_kernel;
 
 /// First bytes of a vocabulary in gtslam's binary format.
 pub const VOCABULARY_MAGIC: [u8; 8] = *b"GTSLVOC\0";
@@ -325,8 +325,13 @@ impl Vocabulary {
     }
 
     /// The word of `descriptor`: descend to the closest child (first wins ties) until a leaf.
-    #[inline]
     pub fn word(&self, descriptor: &Descriptor) -> u32 {
+        self.descend(descriptor)
+    }
+
+    #[allow(clippy::inline_always)] // compiled inside the popcnt kernel `words_of`
+    #[inline(always)]
+    fn descend(&self, descriptor: &Descriptor) -> u32 {
         let mut node = self.nodes[0];
         while node.children > 0 {
             let first = node.first_child as usize;
@@ -373,16 +378,11 @@ impl Vocabulary {
     /// # Ok::<(), gtslam_place::PlaceError>(())
     /// ```
     pub fn transform(&self, descriptors: &[Descriptor]) -> BowVector {
-        let contributions: Vec<(u32, f64)> = with_popcnt(|| {
-            descriptors
-                .iter()
-                .map(|d| {
-                    let word = self.word(d);
-                    (word, self.idf[word as usize])
-                })
-                .filter(|&(_, w)| w > 0.0)
-                .collect()
-        });
+        let contributions: Vec<(u32, f64)> = words_of(self, descriptors)
+            .into_iter()
+            .map(|word| (word, self.idf[word as usize]))
+            .filter(|&(_, w)| w > 0.0)
+            .collect();
         BowVector::from_contributions(contributions)
     }
 
@@ -449,6 +449,17 @@ impl Vocabulary {
         }
         r.finish()?;
         Self::from_tree(k, levels, &nodes, &words)
+    }
+}
+
+popcnt_kernel! {
+    /// The word of each descriptor ([`Vocabulary::word`]).
+    fn words_of(vocabulary: &Vocabulary, descriptors: &[Descriptor]) -> Vec<u32> {
+        let mut words = Vec::with_capacity(descriptors.len());
+        for descriptor in descriptors {
+            words.push(vocabulary.descend(descriptor));
+        }
+        words
     }
 }
 
