@@ -103,9 +103,11 @@ class LoopRecord:
 
 @dataclass(slots=True)
 class _Session:
-    """The frames of one session and its odometry state."""
+    """The frames of one session, its position among the map's sessions (0 for the first
+    started) and its odometry state."""
 
     session_id: int
+    position: int
     frames: list[int] = field(default_factory=list)
     last_transform: gtsam.Pose2 = field(default_factory=gtsam.Pose2)
 
@@ -357,7 +359,7 @@ class Slam:
         vectors: dict[int, BowVector] = {}
         if previous is not None and previous.frames:
             vectors = self._end_session(previous)
-        self._current = self._sessions[session_id] = _Session(session_id)
+        self._current = self._sessions[session_id] = _Session(session_id, len(self._sessions))
         if self._store is not None:
             trained = self._vocabulary if vocabulary is None else None
             self._store.add_session(session_id, trained, vectors)
@@ -403,8 +405,9 @@ class Slam:
     def _bow_vector(self, frame: int) -> BowVector | None:
         """The frame's bag-of-words vector (``None`` without a database), computed once for
         both adding and querying."""
-        if self._database is None or self._vocabulary is None:
+        if self._database is None:
             return None
+        assert self._vocabulary is not None  # a database is only built on a vocabulary
         return self._vocabulary.transform(self._features[frame].descriptors)
 
     # --- frames -----------------------------------------------------------------------------
@@ -692,8 +695,8 @@ class Slam:
         live = self._config.session.live_sessions
         if live is None:
             return False
-        order = list(self._sessions)
-        return order.index(session_id) <= len(order) - 1 - live
+        assert self._current is not None
+        return self._sessions[session_id].position <= self._current.position - live
 
     def _cov_scale(
         self, frame: int, candidate: int, session_id: int, cand_session: int, kld: float
@@ -749,6 +752,10 @@ class Slam:
     def frames(self) -> list[FrameRecord]:
         """The record of every inserted frame, by frame id."""
         return list(self._records)
+
+    def frame(self, frame: int) -> FrameRecord:
+        """The record of one inserted frame (``frames()[frame]`` without copying the list)."""
+        return self._records[frame]
 
     def marginal_covariance(self, frame: int) -> NDArray[np.float64]:
         """The 3x3 marginal covariance of a frame of the current map (x, y, theta)."""

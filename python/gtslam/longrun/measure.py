@@ -149,9 +149,9 @@ def _feed(
                 orb_s = perf_counter() - tick
             for slam, run in zip(slams, runs, strict=True):
                 tick = perf_counter()
-                slam.insert_frame(image, prior=pose if position == 0 else None)
+                frame_id = slam.insert_frame(image, prior=pose if position == 0 else None)
                 total_s = perf_counter() - tick
-                t = slam.frames()[-1].times
+                t = slam.frame(frame_id).times
                 run.samples.append(
                     FrameSample(
                         frame,
