@@ -38,6 +38,7 @@ use nalgebra::{Isometry2, Matrix3, Point2};
 pub use config::{EstimateConfig, Init, RansacConfig};
 pub use error::EstimateError;
 pub use loss::Loss;
+pub use ransac::SplitMix64;
 
 use irls::refine_irls;
 use kabsch::Matches;

@@ -11,14 +11,33 @@ use crate::kabsch::{Matches, Rigid};
 use crate::RansacConfig;
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fast, well-mixed generator, enough for
-/// drawing sample indices reproducibly without a `rand` dependency.
+/// drawing sample indices reproducibly without a `rand` dependency (the criterion benches
+/// draw their inputs from it too).
+///
+/// # Examples
+///
+/// ```
+/// use gtslam_estimate::SplitMix64;
+///
+/// let mut rng = SplitMix64::new(7);
+/// let x = rng.uniform();
+/// assert!((0.0..1.0).contains(&x));
+/// assert!(rng.below(10) < 10);
+/// assert_eq!(SplitMix64::new(7).uniform(), x);
+/// ```
 #[derive(Debug, Clone)]
-pub(crate) struct SplitMix64(u64);
+pub struct SplitMix64(u64);
 
 impl SplitMix64 {
-    /// A generator for `seed`.
-    pub fn new(seed: u64) -> Self {
+    /// A generator whose sequence is fixed by `seed`.
+    #[must_use]
+    pub const fn new(seed: u64) -> Self {
         Self(seed)
+    }
+
+    /// A double uniform in [0, 1), from the top 53 bits of one draw.
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
     }
 
     /// The next 64 random bits.
