@@ -197,9 +197,13 @@ impl PlaceDatabase {
         let mut scores = vec![0.0f64; cutoff];
         for (word, q) in vector.iter() {
             let postings = &self.postings[word as usize];
-            let end = postings.entries.partition_point(|&e| (e as usize) < cutoff);
-            for (&entry, &weight) in postings.entries[..end].iter().zip(&postings.weights) {
-                scores[entry as usize] += q.min(weight);
+            // Entries are in increasing order: the first one at or past the cutoff ends the
+            // list, with no search for where the cutoff falls.
+            for (&entry, &weight) in postings.entries.iter().zip(&postings.weights) {
+                let Some(score) = scores.get_mut(entry as usize) else {
+                    break;
+                };
+                *score += q.min(weight);
             }
         }
         let mut results: Vec<PlaceMatch> = scores

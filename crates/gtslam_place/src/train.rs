@@ -235,7 +235,7 @@ fn idf_weights(vocabulary: &Vocabulary, images: &[Vec<Descriptor>]) -> Vec<f64> 
     let per_image: Vec<Vec<u32>> = images
         .par_iter()
         .map(|image| {
-            let mut words: Vec<u32> = image.iter().map(|d| vocabulary.word(d)).collect();
+            let mut words = vocabulary.words_of(image);
             words.sort_unstable();
             words.dedup();
             words
