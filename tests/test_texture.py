@@ -8,7 +8,15 @@ import cv2
 import numpy as np
 import pytest
 import reference
-from gtslam import HistogramAccumulator, histograms, jih_score, kl_divergence, kld_score
+from gtslam import (
+    HistogramAccumulator,
+    histogram_counts,
+    histograms,
+    jih_score,
+    kl_divergence,
+    kld_score,
+    kld_score_counts,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -326,6 +334,53 @@ def test_kld_score_refuses_bad_baselines(rng: np.random.Generator) -> None:
         kld_score(image, HistogramAccumulator())
     with pytest.raises(TypeError, match="uint8"):
         kld_score(image.astype(np.float32), bad)  # type: ignore[arg-type]
+
+
+def test_histogram_counts_match_bincount(rng: np.random.Generator) -> None:
+    image = random_image(rng, (37, 41, 3))
+    counts = histogram_counts(image[:, ::-1])
+    assert counts.dtype == np.uint64
+    for c in range(3):
+        np.testing.assert_array_equal(counts[c], np.bincount(image[:, :, c].ravel(), minlength=256))
+    np.testing.assert_array_equal(histogram_counts(image[:, :, 1])[0], counts[1])
+
+
+@given(
+    hnp.arrays(np.uint8, hnp.array_shapes(min_dims=3, max_dims=3, min_side=1, max_side=24)),
+    st.booleans(),
+)
+@settings(max_examples=60, deadline=None)
+def test_kld_score_counts_is_kld_score_bit_for_bit(image: NDArray[np.uint8], skip: bool) -> None:
+    image = image[:, :, : max(1, min(image.shape[2], 4))]
+    baseline = HistogramAccumulator()
+    baseline.add(np.roll(image, 1, axis=0) // 2)
+    counts = histogram_counts(image)
+    assert kld_score_counts(counts, baseline, skip_empty=skip) == kld_score(
+        image, baseline, skip_empty=skip
+    )
+
+
+def test_add_counts_is_add_and_bad_counts_change_nothing(rng: np.random.Generator) -> None:
+    images = [random_image(rng, (20, 30, 3)), random_image(rng, (9, 7, 3))]
+    by_image, by_counts = HistogramAccumulator(), HistogramAccumulator()
+    for image in images:
+        by_image.add(image)
+        by_counts.add_counts(histogram_counts(image).astype(np.int64))
+    np.testing.assert_array_equal(by_counts.counts(), by_image.counts())
+    assert by_counts.images == by_image.images == 2
+    unequal = np.zeros((3, 256), np.uint64)
+    unequal[0, 0] = 1
+    for bad, error, message in [
+        (unequal, ValueError, "equal sums"),
+        (np.zeros((3, 256), np.uint64), ValueError, "no pixels"),
+        (np.ones((1, 256), np.uint64), ValueError, "expected 3 channels"),
+        (np.ones((3, 256)), TypeError, "integer array"),
+    ]:
+        with pytest.raises(error, match=message):
+            by_counts.add_counts(bad)
+        with pytest.raises(error, match=message if bad.shape[0] == 3 else "channels"):
+            kld_score_counts(bad, by_image)
+    np.testing.assert_array_equal(by_counts.counts(), by_image.counts())
 
 
 # --- JIH -------------------------------------------------------------------------------------

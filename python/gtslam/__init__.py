@@ -24,7 +24,15 @@ from gtslam.errors import (
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.geometry import footprint, ground_points, overlap_area, overlap_areas
 from gtslam.place import FormatError, PlaceDatabase, Vocabulary
-from gtslam.texture import HistogramAccumulator, histograms, jih_score, kl_divergence, kld_score
+from gtslam.texture import (
+    HistogramAccumulator,
+    histogram_counts,
+    histograms,
+    jih_score,
+    kl_divergence,
+    kld_score,
+    kld_score_counts,
+)
 
 if TYPE_CHECKING:
     from gtslam.config import Config
@@ -66,10 +74,12 @@ __all__ = [
     "estimate_transform",
     "footprint",
     "ground_points",
+    "histogram_counts",
     "histograms",
     "jih_score",
     "kl_divergence",
     "kld_score",
+    "kld_score_counts",
     "overlap_area",
     "overlap_areas",
 ]

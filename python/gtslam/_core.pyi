@@ -17,10 +17,12 @@ __all__ = [
     "estimate_transform",
     "footprint",
     "ground_points",
+    "histogram_counts",
     "histograms",
     "jih_score",
     "kl_divergence",
     "kld_score",
+    "kld_score_counts",
     "match_ratio",
     "overlap_area",
     "overlap_areas",
@@ -33,11 +35,18 @@ class EstimationError(GtslamError): ...
 
 # --- texture -------------------------------------------------------------------------------
 def histograms(image: NDArray[np.uint8]) -> NDArray[np.float64]: ...
+def histogram_counts(image: NDArray[np.uint8]) -> NDArray[np.uint64]: ...
 def kl_divergence(
     p: NDArray[np.float64], q: NDArray[np.float64], eps: float = 1e-20, skip_empty: bool = True
 ) -> float: ...
 def kld_score(
     image: NDArray[np.uint8],
+    baseline: NDArray[np.float64],
+    eps: float = 1e-20,
+    skip_empty: bool = True,
+) -> float: ...
+def kld_score_counts(
+    counts: NDArray[np.integer],
     baseline: NDArray[np.float64],
     eps: float = 1e-20,
     skip_empty: bool = True,
@@ -50,6 +59,7 @@ class HistogramAccumulator:
     @staticmethod
     def from_counts(counts: NDArray[np.uint64]) -> HistogramAccumulator: ...
     def add(self, image: NDArray[np.uint8]) -> None: ...
+    def add_counts(self, counts: NDArray[np.integer]) -> None: ...
     def counts(self) -> NDArray[np.uint64]: ...
     def distribution(self) -> NDArray[np.float64]: ...
     @property

@@ -18,7 +18,15 @@ from gtslam import _core
 from gtslam._arrays import as_float64, as_image
 from gtslam._core import HistogramAccumulator
 
-__all__ = ["HistogramAccumulator", "histograms", "jih_score", "kl_divergence", "kld_score"]
+__all__ = [
+    "HistogramAccumulator",
+    "histogram_counts",
+    "histograms",
+    "jih_score",
+    "kl_divergence",
+    "kld_score",
+    "kld_score_counts",
+]
 
 
 def histograms(image: NDArray[np.uint8]) -> NDArray[np.float64]:
@@ -50,6 +58,39 @@ def histograms(image: NDArray[np.uint8]) -> NDArray[np.float64]:
     ((1, 256), 0.75, 0.25)
     """
     return _core.histograms(as_image(image, "image"))
+
+
+def histogram_counts(image: NDArray[np.uint8]) -> NDArray[np.uint64]:
+    """Intensity counts of each channel of an image: :func:`histograms` before dividing by the
+    pixel count. Count an image once and use the counts for both :func:`kld_score_counts` and
+    :meth:`HistogramAccumulator.add_counts`.
+
+    Parameters
+    ----------
+    image : ndarray of uint8, shape (H, W) or (H, W, C) with 1 <= C <= 4
+        Any strides.
+
+    Returns
+    -------
+    ndarray of uint64, shape (C, 256)
+        Row ``c`` counts the pixels of channel ``c`` with each intensity; every row sums to
+        ``H * W``.
+
+    Raises
+    ------
+    TypeError
+        If ``image`` is not a uint8 NumPy array.
+    ValueError
+        If it is empty or its shape is not one of the above.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> counts = histogram_counts(np.array([[0, 0, 0, 255]], np.uint8))
+    >>> counts.dtype, int(counts[0, 0]), int(counts[0, 255])
+    (dtype('uint64'), 3, 1)
+    """
+    return _core.histogram_counts(as_image(image, "image"))
 
 
 def kl_divergence(p: ArrayLike, q: ArrayLike, eps: float = 1e-20, skip_empty: bool = True) -> float:
@@ -122,11 +163,49 @@ def kld_score(
         On a wrong or empty image, a baseline of the wrong shape or channel count, invalid
         baseline values, an invalid ``eps``, or an empty accumulator.
     """
+    return _core.kld_score(as_image(image, "image"), _distribution(baseline), eps, skip_empty)
+
+
+def kld_score_counts(
+    counts: NDArray[np.integer],
+    baseline: ArrayLike | HistogramAccumulator,
+    eps: float = 1e-20,
+    skip_empty: bool = True,
+) -> float:
+    """:func:`kld_score` of an image given by its :func:`histogram_counts`; equal to it bit
+    for bit.
+
+    Parameters
+    ----------
+    counts : ndarray of integers, shape (C, 256) with 1 <= C <= 4
+        One image's counts: non-negative, every row with the same, positive sum.
+    baseline, eps, skip_empty
+        As in :func:`kld_score`.
+
+    Raises
+    ------
+    TypeError
+        If ``counts`` is not an integer array or ``baseline`` does not hold real numbers.
+    ValueError
+        On a wrong shape, negative counts, unequal or zero row sums, or any of
+        :func:`kld_score`'s baseline errors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> image = np.full((4, 4, 3), 7, np.uint8)
+    >>> baseline = HistogramAccumulator()
+    >>> baseline.add(np.full((4, 4, 3), 9, np.uint8))
+    >>> kld_score_counts(histogram_counts(image), baseline) == kld_score(image, baseline)
+    True
+    """
+    return _core.kld_score_counts(counts, _distribution(baseline), eps, skip_empty)
+
+
+def _distribution(baseline: ArrayLike | HistogramAccumulator) -> NDArray[np.float64]:
     if isinstance(baseline, HistogramAccumulator):
-        distribution = baseline.distribution()
-    else:
-        distribution = as_float64(baseline, "baseline")
-    return _core.kld_score(as_image(image, "image"), distribution, eps, skip_empty)
+        return baseline.distribution()
+    return as_float64(baseline, "baseline")
 
 
 def jih_score(image_a: NDArray[np.uint8], image_b: NDArray[np.uint8], bins: int = 256) -> float:

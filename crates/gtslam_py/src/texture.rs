@@ -1,5 +1,5 @@
-//! Bindings of `gtslam_texture`: `histograms`, `HistogramAccumulator`, `kl_divergence`,
-//! `kld_score` and `jih_score`.
+//! Bindings of `gtslam_texture`: `histograms`, `histogram_counts`, `HistogramAccumulator`,
+//! `kl_divergence`, `kld_score`, `kld_score_counts` and `jih_score`.
 
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
@@ -34,6 +34,37 @@ fn histograms_py<'py>(
         .detach(|| gtslam_texture::histograms(view))
         .into_py_result()?;
     Ok(p.into_pyarray(py))
+}
+
+/// Per-channel intensity counts of one image, uint64 of shape (C, 256).
+#[pyfunction(name = "histogram_counts")]
+fn histogram_counts_py<'py>(
+    py: Python<'py>,
+    image: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<u64>>> {
+    let array = convert::readonly_u8(image, "image", IMAGE)?;
+    let view = convert::image_view(&array, "image")?;
+    let counts = py
+        .detach(|| gtslam_texture::histogram_counts(view))
+        .into_py_result()?;
+    Ok(counts.into_pyarray(py))
+}
+
+/// The paper's KLD of an image given by its (C, 256) counts against a (C, 256) baseline.
+#[pyfunction(
+    name = "kld_score_counts",
+    signature = (counts, baseline, eps = 1e-20, skip_empty = true)
+)]
+fn kld_score_counts_py(
+    counts: &Bound<'_, PyAny>,
+    baseline: &Bound<'_, PyAny>,
+    eps: f64,
+    skip_empty: bool,
+) -> PyResult<f64> {
+    let counts = convert::counts_u64(counts, "counts", HISTOGRAMS)?;
+    let baseline = convert::readonly_f64_2d(baseline, "baseline", HISTOGRAMS)?;
+    gtslam_texture::kld_score_counts(counts.view(), baseline.as_array(), eps, skip_empty)
+        .into_py_result()
 }
 
 /// The paper's KLD_c of two distributions (natural log).
@@ -178,6 +209,26 @@ impl PyHistogramAccumulator {
         self.state().merge(&one).into_py_result()
     }
 
+    /// Adds one image given by its counts (``histogram_counts(image)``): the same as
+    /// ``add(image)``.
+    ///
+    /// Parameters
+    /// ----------
+    /// counts : ndarray of shape (C, 256), 1 <= C <= 4
+    ///     One image's non-negative integer counts: all rows with the same, positive sum.
+    ///
+    /// Raises
+    /// ------
+    /// TypeError
+    ///     If ``counts`` is not an integer array.
+    /// ValueError
+    ///     On a wrong shape, negative values, unequal or zero row sums, or a channel count
+    ///     that differs from the accumulator's; nothing is added then.
+    fn add_counts(&self, counts: &Bound<'_, PyAny>) -> PyResult<()> {
+        let counts = convert::counts_u64(counts, "counts", HISTOGRAMS)?;
+        self.state().add_counts(counts).into_py_result()
+    }
+
     /// The pooled counts, uint64 of shape (C, 256).
     ///
     /// Raises
@@ -232,6 +283,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(histograms_py, m)?)?;
     m.add_function(wrap_pyfunction!(kl_divergence_py, m)?)?;
     m.add_function(wrap_pyfunction!(kld_score_py, m)?)?;
+    m.add_function(wrap_pyfunction!(histogram_counts_py, m)?)?;
+    m.add_function(wrap_pyfunction!(kld_score_counts_py, m)?)?;
     m.add_function(wrap_pyfunction!(jih_score_py, m)?)?;
     m.add_class::<PyHistogramAccumulator>()?;
     Ok(())

@@ -45,6 +45,9 @@ pub enum TextureError {
         /// Per-channel sums.
         sums: Vec<u64>,
     },
+    /// One image's counts that count no pixel.
+    #[error("counts hold no pixels; expected the counts of a non-empty image")]
+    EmptyCounts,
     /// Accumulated counts would exceed `u64::MAX`.
     #[error("histogram counts overflow u64")]
     CountOverflow,

@@ -272,11 +272,19 @@ impl HistogramAccumulator {
 
     /// Adds the pixels of one image `(H, W, C)` (any strides) to the pooled counts.
     pub fn add(&mut self, image: ArrayView3<'_, u8>) -> Result<(), TextureError> {
-        let counts = histogram_counts(image)?;
-        self.merge(&Self {
-            counts: Some(counts),
-            images: 1,
-        })
+        self.add_counts(histogram_counts(image)?)
+    }
+
+    /// Adds one image given by its [`histogram_counts`] (e.g. counted on another thread): the
+    /// same as [`add`](Self::add) of that image. Nothing changes on error (shape, unequal row
+    /// sums, no pixels, channel mismatch or overflow).
+    pub fn add_counts(&mut self, counts: Array2<u64>) -> Result<(), TextureError> {
+        let mut one = Self::from_counts(counts)?;
+        if one.pixels() == 0 {
+            return Err(TextureError::EmptyCounts);
+        }
+        one.images = 1;
+        self.merge(&one)
     }
 
     /// Adds the counts and image count of `other`, e.g. one accumulated on another thread.
@@ -449,6 +457,29 @@ mod tests {
         let restored = HistogramAccumulator::from_counts(expected)?;
         assert_eq!(restored.images(), 0);
         assert_eq!(restored.distribution()?, acc.distribution()?);
+        Ok(())
+    }
+
+    #[test]
+    fn add_counts_is_add() -> Result<(), TextureError> {
+        let (a, b) = (image(20, 30, 3, 1), image(7, 11, 3, 2));
+        let mut by_image = HistogramAccumulator::new();
+        by_image.add(a.view())?;
+        by_image.add(b.view())?;
+        let mut by_counts = HistogramAccumulator::new();
+        by_counts.add_counts(histogram_counts(a.view())?)?;
+        by_counts.add_counts(histogram_counts(b.view())?)?;
+        assert_eq!(by_counts, by_image);
+        let before = by_counts.clone();
+        let mut unequal = Array2::<u64>::zeros((3, 256));
+        unequal[[0, 0]] = 1;
+        assert!(by_counts.add_counts(unequal).is_err());
+        assert!(by_counts.add_counts(Array2::zeros((1, 256))).is_err());
+        assert_eq!(
+            by_counts.add_counts(Array2::zeros((3, 256))),
+            Err(TextureError::EmptyCounts)
+        );
+        assert_eq!(by_counts, before);
         Ok(())
     }
 

@@ -3,7 +3,7 @@
 use ndarray::{ArrayView2, ArrayView3};
 
 use crate::error::TextureError;
-use crate::histogram::{histograms, BINS};
+use crate::histogram::{histogram_counts, BINS};
 
 /// The paper's epsilon inside the logarithm.
 pub const DEFAULT_EPS: f64 = 1e-20;
@@ -68,10 +68,11 @@ pub fn kl_divergence(
 }
 
 /// The paper's KLD: the mean over channels of [`kl_divergence`] between the image's
-/// [`histograms`] and the `(C, 256)` `baseline` (e.g. a
+/// [`histograms`](crate::histograms) and the `(C, 256)` `baseline` (e.g. a
 /// [`HistogramAccumulator`](crate::HistogramAccumulator)'s distribution).
 ///
-/// `image` is `(H, W, C)` with any strides and the same `C` as `baseline`.
+/// `image` is `(H, W, C)` with any strides and the same `C` as `baseline`. Equal, bit for bit,
+/// to [`kld_score_counts`] of the image's [`histogram_counts`].
 ///
 /// # Examples
 /// ```
@@ -88,6 +89,79 @@ pub fn kld_score(
     eps: f64,
     skip_empty: bool,
 ) -> Result<f64, TextureError> {
+    check_baseline(baseline)?;
+    if image.dim().2 != baseline.nrows() {
+        return Err(TextureError::ChannelMismatch {
+            expected: baseline.nrows(),
+            got: image.dim().2,
+        });
+    }
+    kld_score_counts(histogram_counts(image)?.view(), baseline, eps, skip_empty)
+}
+
+/// [`kld_score`] of an image given by its per-channel intensity counts `(C, 256)` (one image's
+/// [`histogram_counts`]: every row counts the same, positive number of pixels), so that an
+/// image counted once, e.g. on another thread, needs no second pass.
+///
+/// # Examples
+/// ```
+/// use ndarray::Array3;
+/// let image = Array3::<u8>::from_elem((4, 4, 3), 9);
+/// let baseline = gtslam_texture::histograms(image.view())?;
+/// let counts = gtslam_texture::histogram_counts(image.view())?;
+/// let score = gtslam_texture::kld_score_counts(counts.view(), baseline.view(), 1e-20, true)?;
+/// assert_eq!(score, 0.0);
+/// # Ok::<(), gtslam_texture::TextureError>(())
+/// ```
+pub fn kld_score_counts(
+    counts: ArrayView2<'_, u64>,
+    baseline: ArrayView2<'_, f64>,
+    eps: f64,
+    skip_empty: bool,
+) -> Result<f64, TextureError> {
+    check_baseline(baseline)?;
+    let (rows, cols) = counts.dim();
+    if cols != BINS || !(1..=4).contains(&rows) {
+        return Err(TextureError::HistogramShape {
+            name: "counts",
+            rows,
+            cols,
+        });
+    }
+    if rows != baseline.nrows() {
+        return Err(TextureError::ChannelMismatch {
+            expected: baseline.nrows(),
+            got: rows,
+        });
+    }
+    let pixels = row_sums(counts)?;
+    let mut total = 0.0;
+    for (pc, qc) in counts.rows().into_iter().zip(baseline.rows()) {
+        let p: Vec<f64> = pc.iter().map(|&n| n as f64 / pixels as f64).collect();
+        total += kl_divergence(&p, &qc.to_vec(), eps, skip_empty)?;
+    }
+    Ok(total / rows as f64)
+}
+
+/// The common, positive row sum of one image's counts.
+fn row_sums(counts: ArrayView2<'_, u64>) -> Result<u64, TextureError> {
+    let sums = counts
+        .rows()
+        .into_iter()
+        .map(|row| row.iter().try_fold(0u64, |s, &n| s.checked_add(n)))
+        .collect::<Option<Vec<u64>>>()
+        .ok_or(TextureError::CountOverflow)?;
+    if sums.iter().any(|&s| s != sums[0]) {
+        return Err(TextureError::UnequalCounts { sums });
+    }
+    if sums[0] == 0 {
+        return Err(TextureError::EmptyCounts);
+    }
+    Ok(sums[0])
+}
+
+/// Fails unless `baseline` is `(C, 256)`, `1 <= C <= 4`, of finite non-negative entries.
+fn check_baseline(baseline: ArrayView2<'_, f64>) -> Result<(), TextureError> {
     let (rows, cols) = baseline.dim();
     if !(1..=4).contains(&rows) || cols != BINS {
         return Err(TextureError::HistogramShape {
@@ -96,28 +170,17 @@ pub fn kld_score(
             cols,
         });
     }
-    if image.dim().2 != rows {
-        return Err(TextureError::ChannelMismatch {
-            expected: rows,
-            got: image.dim().2,
-        });
-    }
-    if let Some(((channel, bin), &value)) = baseline
+    match baseline
         .indexed_iter()
         .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
     {
-        return Err(TextureError::InvalidBaseline {
+        Some(((channel, bin), &value)) => Err(TextureError::InvalidBaseline {
             channel,
             bin,
             value,
-        });
+        }),
+        None => Ok(()),
     }
-    let p = histograms(image)?;
-    let mut total = 0.0;
-    for (pc, qc) in p.rows().into_iter().zip(baseline.rows()) {
-        total += kl_divergence(&pc.to_vec(), &qc.to_vec(), eps, skip_empty)?;
-    }
-    Ok(total / rows as f64)
 }
 
 #[cfg(test)]
@@ -222,6 +285,60 @@ mod tests {
         let score = kld_score(image.view(), uniform.t(), 0.0, true)?;
         assert!((score - 256f64.ln()).abs() < 1e-12);
         Ok(())
+    }
+
+    #[test]
+    fn kld_score_counts_checks_its_counts() {
+        let baseline = Array2::from_elem((3, 256), 1.0 / 256.0);
+        let mut counts = Array2::<u64>::zeros((3, 256));
+        assert_eq!(
+            kld_score_counts(counts.view(), baseline.view(), 1e-20, true),
+            Err(TextureError::EmptyCounts)
+        );
+        counts[[0, 3]] = 2;
+        counts[[1, 3]] = 2;
+        counts[[2, 3]] = 1;
+        assert_eq!(
+            kld_score_counts(counts.view(), baseline.view(), 1e-20, true),
+            Err(TextureError::UnequalCounts {
+                sums: vec![2, 2, 1]
+            })
+        );
+        assert!(matches!(
+            kld_score_counts(Array2::zeros((3, 255)).view(), baseline.view(), 1e-20, true),
+            Err(TextureError::HistogramShape { name: "counts", .. })
+        ));
+        assert_eq!(
+            kld_score_counts(Array2::zeros((1, 256)).view(), baseline.view(), 1e-20, true),
+            Err(TextureError::ChannelMismatch {
+                expected: 3,
+                got: 1
+            })
+        );
+    }
+
+    proptest! {
+        /// Scoring an image and scoring its counts are the same computation.
+        #[test]
+        fn counts_score_equals_image_score(
+            pixels in vec(any::<u8>(), 3..600),
+            weights in vec(0.0f64..1.0, 768),
+            skip in any::<bool>(),
+        ) {
+            let n = pixels.len() / 3;
+            let image = Array3::from_shape_vec((1, n, 3), pixels[..3 * n].to_vec())
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let mut baseline = Array2::from_shape_vec((3, 256), weights)
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            for mut row in baseline.rows_mut() {
+                let sum = row.sum();
+                row.mapv_inplace(|v| v / sum);
+            }
+            let counts = histogram_counts(image.view()).map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let from_image = kld_score(image.view(), baseline.view(), DEFAULT_EPS, skip);
+            let from_counts = kld_score_counts(counts.view(), baseline.view(), DEFAULT_EPS, skip);
+            prop_assert_eq!(from_image, from_counts);
+        }
     }
 
     proptest! {

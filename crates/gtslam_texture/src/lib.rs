@@ -20,4 +20,4 @@ mod parallel;
 pub use error::TextureError;
 pub use histogram::{histogram_counts, histograms, HistogramAccumulator, BINS};
 pub use jih::{jih_score, joint_histogram};
-pub use kld::{kl_divergence, kld_score, DEFAULT_EPS};
+pub use kld::{kl_divergence, kld_score, kld_score_counts, DEFAULT_EPS};
