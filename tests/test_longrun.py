@@ -88,10 +88,18 @@ def test_run_long_measures_every_frame() -> None:
     assert [s.frame for s in samples] == list(range(72))
     assert [s.session for s in samples] == [0] * 36 + [1] * 36
     for s in samples:
-        stages = s.features_s + s.match_s + s.place_s + s.estimate_s + s.backend_s
-        assert 0.0 < stages <= s.total_s
+        # The frame's own insertion runs inside its window; its features were extracted on
+        # the worker during the previous window (a session's first frame: in its own).
+        inserted = s.match_s + s.place_s + s.estimate_s + s.backend_s
+        assert s.features_s > 0.0
+        assert 0.0 < inserted <= s.total_s
         assert s.rss_bytes > 0
         assert math.isfinite(s.orb_s) == (s.frame % 3 == 0)
+    # Every piece of work happens inside some window, so the windows add up to at least the
+    # features (worker) and at least the insertions (main thread).
+    total = sum(s.total_s for s in samples)
+    assert total >= sum(s.features_s for s in samples)
+    assert total >= sum(s.match_s + s.place_s + s.estimate_s + s.backend_s for s in samples)
     scene = scenario.scene()
     for session, path in enumerate(scene.paths):
         np.testing.assert_allclose(long.truth[session], path)

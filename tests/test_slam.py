@@ -199,3 +199,47 @@ def test_small_preset_accuracy(method: str, profile: str, small_dataset: Dataset
     # (loop.max_loops = 1) from frame 30 on: 49.
     assert sum(loop.accepted for loop in result.loops) >= (40 if profile == "default" else 50)
     _check_loops(result, method)
+
+
+@pytest.mark.parametrize("live_frames", [250, 20, 0])
+def test_sessions_freeze_once_the_map_outgrows_live_frames(
+    live_frames: int,
+    tiny_dataset: Dataset,
+    vocabulary: Vocabulary,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A loop to an older session anchors the frame (the session is frozen) exactly when more
+    than ``session.live_frames`` frames were inserted since that session began; otherwise it
+    links the two poses. The tiny preset (3 x 12 frames) with a 5-frame window closes loops
+    across sessions."""
+    from dataclasses import replace
+
+    from gtslam.graph import PoseGraph
+
+    config = Config.default("kld")
+    config = replace(
+        config,
+        loop=replace(config.loop, window_frames=5),
+        session=replace(config.session, live_frames=live_frames),
+    )
+    anchored: list[int] = []
+    add_anchor = PoseGraph.add_anchor
+
+    def spy(self: PoseGraph, key: int, *args: object, **kwargs: object) -> None:
+        anchored.append(key)
+        add_anchor(self, key, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(PoseGraph, "add_anchor", spy)
+    slam = Slam(config, tiny_dataset.camera, vocabulary)
+    first_frame = {}
+    for session in tiny_dataset.sessions:
+        slam.new_session(session.session)
+        for f in session:
+            frame_id = slam.insert_frame(f.image(), f.pose if f.index == 0 else None)
+            first_frame.setdefault(session.session, frame_id)
+    older = [c for c in slam.loop_closures() if c.accepted and c.cand_session < c.session]
+    assert len(older) >= 5
+    expected = [c.frame for c in older if c.frame + 1 - first_frame[c.cand_session] > live_frames]
+    assert anchored == expected
+    assert (expected == []) == (live_frames == 250)
+    assert 0 < len(expected) < len(older) or live_frames != 20

@@ -36,11 +36,16 @@ from gtslam.texture import (
 
 if TYPE_CHECKING:
     from gtslam.config import Config
-    from gtslam.slam import Slam
+    from gtslam.slam import FrameInput, Observation, Slam
 
 #: Public names imported on first use: they pull in OpenCV and GTSAM, which the CLI's parser
 #: and the numeric kernels do not need.
-_LAZY = {"Config": "gtslam.config", "Slam": "gtslam.slam"}
+_LAZY = {
+    "Config": "gtslam.config",
+    "FrameInput": "gtslam.slam",
+    "Observation": "gtslam.slam",
+    "Slam": "gtslam.slam",
+}
 
 
 def __getattr__(name: str) -> Any:
@@ -62,9 +67,11 @@ __all__ = [
     "FormatError",
     "Frame",
     "FrameError",
+    "FrameInput",
     "GtslamError",
     "HistogramAccumulator",
     "MapError",
+    "Observation",
     "PlaceDatabase",
     "RobustEstimate",
     "Session",

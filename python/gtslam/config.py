@@ -31,14 +31,15 @@ Default-profile choices (each differs from the paper profile; measured on the sy
   poses in 20 sessions; every 10th update on the touched cliques stayed at 0.1-0.2 ms).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
-* ``session.live_sessions = 1`` and ``loop.max_loops = 1``: only the current session is
-  optimised, finished ones are frozen (loops to them become exact priors on the current
-  frame), and verification stops at the first accepted loop, so the cost per frame stays flat
-  as the map grows (method.md §8.3; measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a
-  floor covered by many sessions grew to 117 ms per frame at 1 200 frames). The price: a
-  session is not refined by later ones (small preset: 1.5 mm instead of 1.0 mm, because its
-  first session closes no loop of its own); ``live_sessions = 2`` keeps the previous session
-  live (1.0 mm there), but two live sessions of 500 frames cost hundreds of ms per frame.
+* ``session.live_sessions = 1``, ``session.live_frames = 250`` and ``loop.max_loops = 1``:
+  once the map outgrows 250 frames only the current session is optimised, finished ones are
+  frozen (loops to them become exact priors on the current frame), and verification stops at
+  the first accepted loop, so the cost per frame stays flat as the map grows (method.md §8.3;
+  measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor covered by many sessions
+  grew to 117 ms per frame at 1 200 frames). A map of up to 250 frames is optimised whole, so
+  short sessions are still refined by the next ones (small preset: a first session that closes
+  no loop of its own inherited 1.6 mm drift into every later session when frozen at once);
+  two live sessions of 500 frames would cost hundreds of ms per frame.
 """
 
 from __future__ import annotations
@@ -268,6 +269,9 @@ class SessionConfig:
     optimised jointly (``None``: all). Older sessions keep their poses, and a loop closure to
     one anchors the current frame (an exact prior, :func:`gtslam.graph.anchor`) instead of
     linking two variables, so that the back end's cost per frame does not grow with the map.
+    ``live_frames``: an older session also stays live while it and the sessions after it hold
+    at most this many frames (``None``: no such allowance), so a small map is optimised whole
+    and a session is refined by the next ones until the map outgrows the allowance.
     """
 
     prior_variance: float = 1e-5
@@ -275,6 +279,7 @@ class SessionConfig:
     odometry_fallback_variance: float = 50.0
     cross_session_odometry: bool = False
     live_sessions: int | None = 1
+    live_frames: int | None = 250
 
     def __post_init__(self) -> None:
         _number("session.prior_variance", self.prior_variance, 0.0)
@@ -287,6 +292,8 @@ class SessionConfig:
         _flag("session.cross_session_odometry", self.cross_session_odometry)
         if self.live_sessions is not None:
             _integer("session.live_sessions", self.live_sessions, 1)
+        if self.live_frames is not None:
+            _integer("session.live_frames", self.live_frames, 0)
 
 
 @dataclass(frozen=True, slots=True)

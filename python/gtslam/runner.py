@@ -24,7 +24,7 @@ from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
 from gtslam.errors import DatasetError, MapError
 from gtslam.place import Vocabulary
-from gtslam.slam import FrameRecord, LoopRecord, Slam
+from gtslam.slam import FrameInput, FrameRecord, LoopRecord, Slam
 
 __all__ = ["RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
 
@@ -89,7 +89,8 @@ def run_dataset(
     used): sessions already complete in the map are refused, and the map's last session, when
     chosen again, resumes from its first unstored frame (after a crash). The result then
     covers every session the map holds. ``commit_every`` frames are written to the map per
-    transaction (see :meth:`Slam.create`).
+    transaction (see :meth:`Slam.create`). Each next image is loaded and its ORB features
+    extracted on a worker thread while the current one is inserted (:meth:`Slam.insert_frames`).
 
     Raises
     ------
@@ -121,10 +122,15 @@ def run_dataset(
                 start = stored.get(session.session, 0)
                 if session.session not in stored:
                     slam.new_session(session.session)
-                for position in range(start, len(session)):
-                    frame = session[position]
-                    prior = frame.pose if position == 0 else None
-                    slam.insert_frame(frame.image(), prior, (session.session, frame.index))
+                inputs = (
+                    FrameInput(
+                        session[position].image,
+                        session[position].pose if position == 0 else None,
+                        (session.session, session[position].index),
+                    )
+                    for position in range(start, len(session))
+                )
+                for _ in slam.insert_frames(inputs):
                     bar.update()
                 snapshots[session.session] = slam.poses()[session.session]
         frames = slam.frames()

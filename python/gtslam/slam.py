@@ -12,6 +12,8 @@ was accepted or rejected (:meth:`Slam.loop_closures`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from os import PathLike
 from time import perf_counter
@@ -31,12 +33,12 @@ from gtslam.geometry import overlap_area
 from gtslam.graph import PoseGraph, anchor, pose2
 from gtslam.matching import match_features
 from gtslam.place import BowVector, PlaceDatabase, Vocabulary
-from gtslam.texture import HistogramAccumulator, jih_score, kld_score
+from gtslam.texture import HistogramAccumulator, histogram_counts, jih_score, kld_score_counts
 
 if TYPE_CHECKING:
     from gtslam.mapstore import MapStore, StoredFrame
 
-__all__ = ["FrameRecord", "LoopRecord", "Slam", "StageTimes"]
+__all__ = ["FrameInput", "FrameRecord", "LoopRecord", "Observation", "Slam", "StageTimes"]
 
 #: Odometry outcome of a frame: ``"first"`` (first frame of a session, no odometry),
 #: ``"ok"``, ``"fallback"`` (matching or estimation failed: the previous transform with the
@@ -99,6 +101,31 @@ class LoopRecord:
     cov_scale: float
     accepted: bool
     reason: Reason
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Observation:
+    """What one image yields before it meets the map (:meth:`Slam.observe`): its ORB features,
+    the per-channel intensity counts the KLD methods score (``None`` for the others), the
+    PNG-compressed gray image the JIH method compares (``None`` for the others) and the
+    seconds it took."""
+
+    features: Features
+    counts: NDArray[np.uint64] | None
+    gray_png: bytes | None
+    seconds: float
+    _maker: tuple[object, ...] = field(repr=False)
+
+
+@dataclass(frozen=True, slots=True)
+class FrameInput:
+    """One frame for :meth:`Slam.insert_frames`: the BGR image, or a function that returns it
+    (called on the worker thread, so loading overlaps too), and the ``prior`` and ``source``
+    of :meth:`Slam.insert_frame`."""
+
+    image: NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
+    prior: ArrayLike | gtsam.Pose2 | None = None
+    source: tuple[int, int] | None = None
 
 
 @dataclass(slots=True)
@@ -412,9 +439,44 @@ class Slam:
 
     # --- frames -----------------------------------------------------------------------------
 
+    def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
+        """Everything the method computes from ``image_bgr`` alone: the ORB features on the
+        floor and the KLD methods' intensity counts or the JIH method's gray image.
+
+        It reads no map state, so it may run on another thread while :meth:`insert_frame`
+        inserts the previous frame (:meth:`insert_frames` does that); insert the result with
+        :meth:`insert_frame` of this map or one with the same method, ORB, ground projection
+        and camera.
+
+        Raises
+        ------
+        TypeError
+            The image is not a uint8 array.
+        FrameError
+            The image has the wrong shape or size.
+        """
+        start = perf_counter()
+        try:
+            if self._config.method in ("kld", "kld-overlap"):
+                _check_color(image_bgr)
+            features = extract_features(
+                image_bgr, self._camera, self._config.orb, self._config.ground.projection
+            )
+        except ValueError as error:
+            raise FrameError(str(error)) from error
+        texture = self._kld_image(image_bgr)
+        counts = None if texture is None else histogram_counts(texture)
+        gray = _encode_gray(image_bgr) if self._config.method == "jih" else None
+        return Observation(features, counts, gray, perf_counter() - start, self._observer())
+
+    def _observer(self) -> tuple[object, ...]:
+        """What an :class:`Observation` depends on: only equal ones may be inserted here."""
+        config = self._config
+        return (config.method, config.orb, config.ground.projection, self._camera)
+
     def insert_frame(
         self,
-        image_bgr: NDArray[np.uint8],
+        image_bgr: NDArray[np.uint8] | Observation,
         prior: ArrayLike | gtsam.Pose2 | None = None,
         source: tuple[int, int] | None = None,
     ) -> int:
@@ -422,9 +484,10 @@ class Slam:
 
         Parameters
         ----------
-        image_bgr : ndarray of uint8, shape (H, W, 3)
+        image_bgr : ndarray of uint8, shape (H, W, 3), or Observation
             The BGR image (a gray ``(H, W)`` image works for methods other than ``kld``
-            and ``kld-overlap``); its size must be the camera's.
+            and ``kld-overlap``); its size must be the camera's. Or the image's
+            :meth:`observe` result, made ahead (its time counts in the frame's record).
         prior : (x, y, theta) or gtsam.Pose2, optional
             A pose of the robot in the world [m, rad], added as a prior with variance
             ``config.session.prior_variance`` (the paper's driver passes the ground truth for
@@ -437,6 +500,8 @@ class Slam:
         ------
         TypeError
             The image is not a uint8 array.
+        ValueError
+            The observation was made for a different method, ORB, ground projection or camera.
         FrameError
             The image has the wrong shape or size, or the prior is not three finite numbers
             (a :class:`GtslamError` and a ``ValueError``); nothing is inserted or stored.
@@ -450,29 +515,28 @@ class Slam:
             prior_pose = None if prior is None else pose2(prior)
             if source is not None:
                 source = (int(source[0]), int(source[1]))
-            if self._config.method in ("kld", "kld-overlap"):
-                _check_color(image_bgr)
-            features = extract_features(
-                image_bgr, self._camera, self._config.orb, self._config.ground.projection
-            )
         except ValueError as error:
             raise FrameError(str(error)) from error
+        ahead = 0.0
+        if isinstance(image_bgr, Observation):
+            observation, ahead = image_bgr, image_bgr.seconds
+            if observation._maker != self._observer():
+                raise ValueError(
+                    "the observation was made for a different method, ORB, ground projection "
+                    "or camera than this map's"
+                )
+        else:
+            observation = self.observe(image_bgr)
         if self._current is None:
             self.new_session()
         assert self._current is not None
         session = self._current
         frame = len(self._features)
-        texture = self._kld_image(image_bgr)
-        kld = self._kld(texture, session.session_id)
-        histogram = None
-        if self._store is not None and texture is not None:  # stored per frame, for readers
-            accumulator = HistogramAccumulator()
-            accumulator.add(texture)
-            histogram = accumulator.counts()
-        self._features.append(features)
-        if self._config.method == "jih":
-            self._grays.append(_encode_gray(image_bgr))
-        times.features_s = perf_counter() - start
+        kld = self._kld(observation.counts, session.session_id)
+        self._features.append(observation.features)
+        if observation.gray_png is not None:
+            self._grays.append(observation.gray_png)
+        times.features_s = ahead + perf_counter() - start
 
         loops_before = len(self._loops)
         tick = perf_counter()
@@ -494,13 +558,49 @@ class Slam:
         if vector is not None:
             self._close_loops(frame, session.session_id, vector, kld, times)
         self._timed_optimize(times)
-        times.total_s = perf_counter() - start
+        times.total_s = ahead + perf_counter() - start
         index = len(session.frames) - 1
         record = FrameRecord(frame, session.session_id, index, status, kld, times, source)
         self._records.append(record)
         if self._store is not None:
-            self._store_frame(record, loops_before, histogram, vector)
+            self._store_frame(record, loops_before, observation.counts, vector)
         return frame
+
+    def insert_frames(self, frames: Iterable[FrameInput]) -> Iterator[int]:
+        """Insert frames into the current session in order, yielding each frame id as
+        :meth:`insert_frame` returns it, while one worker thread loads the next frame and runs
+        :meth:`observe` on it: ORB extraction (which releases the GIL) overlaps the rest of the
+        pipeline. The map is the same as from inserting the frames one by one.
+
+        Raises
+        ------
+        TypeError, ValueError, FrameError, MapError
+            As :meth:`insert_frame` (or whatever a frame's image function raises), when the
+            failing frame's turn comes: every earlier frame is inserted, no later one.
+
+        Examples
+        --------
+        >>> first = FrameInput(images[0], prior=(0.0, 0.0, 0.0))  # doctest: +SKIP
+        >>> ids = list(slam.insert_frames([first, *map(FrameInput, images[1:])]))  # doctest: +SKIP
+        """
+        with ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
+            items = iter(frames)
+            ahead = self._submit_observe(worker, next(items, None))
+            while ahead is not None:
+                item, observed = ahead
+                observation = observed.result()
+                ahead = self._submit_observe(worker, next(items, None))
+                yield self.insert_frame(observation, item.prior, item.source)
+
+    def _submit_observe(
+        self, worker: ThreadPoolExecutor, item: FrameInput | None
+    ) -> tuple[FrameInput, Future[Observation]] | None:
+        if item is None:
+            return None
+        if not isinstance(item, FrameInput):
+            raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {item!r}")
+        image = item.image
+        return item, worker.submit(lambda: self.observe(image() if callable(image) else image))
 
     def _store_frame(
         self,
@@ -542,18 +642,20 @@ class Slam:
             return None
         return _gray(image) if method == "kld-gray" else image
 
-    def _kld(self, image: NDArray[np.uint8] | None, session_id: int) -> float:
-        """The KLD of the frame's :meth:`_kld_image` against the pooled first-session
-        baseline (0 in that session; NaN for the methods without KLD)."""
-        if image is None:
+    def _kld(self, counts: NDArray[np.uint64] | None, session_id: int) -> float:
+        """The KLD of the frame's :meth:`_kld_image` (given by its ``counts``) against the
+        pooled first-session baseline (0 in that session; NaN for the methods without KLD)."""
+        if counts is None:
             return math.nan
         if self._baseline_session is None:
             self._baseline_session = session_id
         if session_id == self._baseline_session:
-            self._baseline.add(image)
+            self._baseline.add_counts(counts)
             return 0.0
         texture = self._config.texture
-        return float(kld_score(image, self._baseline, texture.kld_eps, texture.kld_skip_empty))
+        return float(
+            kld_score_counts(counts, self._baseline, texture.kld_eps, texture.kld_skip_empty)
+        )
 
     def _estimate(
         self, query: Features, train: Features, times: StageTimes
@@ -691,12 +793,17 @@ class Slam:
         )
 
     def _frozen(self, session_id: int) -> bool:
-        """Whether ``session_id`` is older than the ``session.live_sessions`` most recent."""
-        live = self._config.session.live_sessions
-        if live is None:
+        """Whether ``session_id`` is frozen: older than the ``session.live_sessions`` most
+        recent, and followed by more than ``session.live_frames`` frames, its own included."""
+        settings = self._config.session
+        if settings.live_sessions is None:
             return False
         assert self._current is not None
-        return self._sessions[session_id].position <= self._current.position - live
+        session = self._sessions[session_id]
+        if session.position > self._current.position - settings.live_sessions:
+            return False
+        frames_since = len(self._features) - session.frames[0]
+        return settings.live_frames is None or frames_since > settings.live_frames
 
     def _cov_scale(
         self, frame: int, candidate: int, session_id: int, cand_session: int, kld: float

@@ -1,10 +1,14 @@
 """Feed :class:`gtslam.Slam` instances a long synthetic run and measure every frame.
 
-Frames are rendered one at a time and dropped after use; rendering is never timed. A frame's
-time is the wall time of :meth:`Slam.insert_frame`, which does all of that frame's work (the
-back end is updated before it returns, so nothing is pending at the end). On every
-``orb_every``-th frame the bare ORB cost (gray conversion plus ``detectAndCompute`` with the
-same parameters) is timed on the same image: the floor no pipeline can go below.
+Frames are rendered one at a time and dropped after use; rendering is never timed. In the long
+run a frame's time is the wall time of one pipelined step (:func:`_feed_pipelined`): the
+frame's insertion while a worker thread extracts the next frame's features, as
+:meth:`Slam.insert_frames` runs; the back end is updated before each insertion returns, so
+nothing is pending at the end. The profile comparison inserts frame by frame
+(:meth:`Slam.insert_frame` does all of a frame's work), so its time outside ORB is work, not
+overlap. On every ``orb_every``-th frame the bare ORB cost (gray conversion plus
+``detectAndCompute`` with the same parameters) is timed on the same image, with the worker
+idle: the floor no single-threaded pipeline can go below.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import math
 import os
 import resource
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from time import perf_counter
@@ -26,7 +31,7 @@ from gtslam.config import Config
 from gtslam.features import extract_features
 from gtslam.longrun.scenario import LongRunScenario
 from gtslam.place import Vocabulary
-from gtslam.slam import Slam
+from gtslam.slam import Observation, Slam
 from gtslam.synthetic.generate import Scene
 
 __all__ = [
@@ -125,6 +130,36 @@ def train_vocabulary(scenario: LongRunScenario, config: Config, images: int = 60
     return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
 
 
+def _sample(
+    slam: Slam, frame_id: int, frame: int, session: int, total_s: float, orb_s: float
+) -> FrameSample:
+    t = slam.frame(frame_id).times
+    return FrameSample(
+        frame,
+        session,
+        total_s,
+        t.features_s,
+        t.match_s,
+        t.place_s,
+        t.estimate_s,
+        t.backend_s,
+        orb_s,
+        _rss_bytes(),
+    )
+
+
+def _bare_orb_s(orb: Any, image: NDArray[np.uint8]) -> float:
+    tick = perf_counter()
+    orb.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None)
+    return perf_counter() - tick
+
+
+def _finish(slams: Sequence[Slam], runs: Sequence[ProfileRun]) -> None:
+    for slam, run in zip(slams, runs, strict=True):
+        run.final = slam.poses()
+        run.loops_accepted = sum(loop.accepted for loop in slam.loop_closures())
+
+
 def _feed(
     scene: Scene,
     slams: Sequence[Slam],
@@ -132,7 +167,8 @@ def _feed(
     orb_every: int,
     bar: Any,
 ) -> Poses:
-    """Render every frame of ``scene`` once and insert it into each Slam; returns the truth."""
+    """Render every frame of ``scene`` once and insert it into each Slam frame by frame (all
+    of a frame's work in :meth:`Slam.insert_frame`); returns the truth."""
     orb = runs[0].config.orb.create()
     truth: Poses = {}
     frame = 0
@@ -142,29 +178,12 @@ def _feed(
         poses = []
         for position, (image, pose) in enumerate(scene.frames(session)):
             poses.append(pose)
-            orb_s = math.nan
-            if frame % orb_every == 0:
-                tick = perf_counter()
-                orb.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None)
-                orb_s = perf_counter() - tick
+            orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
             for slam, run in zip(slams, runs, strict=True):
                 tick = perf_counter()
                 frame_id = slam.insert_frame(image, prior=pose if position == 0 else None)
-                total_s = perf_counter() - tick
-                t = slam.frame(frame_id).times
                 run.samples.append(
-                    FrameSample(
-                        frame,
-                        session,
-                        total_s,
-                        t.features_s,
-                        t.match_s,
-                        t.place_s,
-                        t.estimate_s,
-                        t.backend_s,
-                        orb_s,
-                        _rss_bytes(),
-                    )
+                    _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)
                 )
             frame += 1
             if bar is not None:
@@ -172,9 +191,51 @@ def _feed(
         truth[session] = np.array(poses, dtype=np.float64)
         for slam, run in zip(slams, runs, strict=True):
             run.snapshots[session] = slam.poses()[session]
-    for slam, run in zip(slams, runs, strict=True):
-        run.final = slam.poses()
-        run.loops_accepted = sum(loop.accepted for loop in slam.loop_closures())
+    _finish(slams, runs)
+    return truth
+
+
+def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, bar: Any) -> Poses:
+    """Like :func:`_feed` for one Slam, with the next frame's :meth:`Slam.observe` (ORB) on a
+    worker thread while the current frame is inserted, as :meth:`Slam.insert_frames` does.
+
+    Frame ``i``'s time is one window: it starts after frame ``i + 1`` is rendered, covers the
+    insertion of frame ``i`` and the worker's observation of frame ``i + 1`` (and, for a
+    session's first frame, its own observation), and ends when both are done. The worker is
+    idle outside the windows, so the windows add up to all the work and none of it hides
+    behind rendering.
+    """
+    orb = run.config.orb.create()
+    truth: Poses = {}
+    frame = 0
+    with ThreadPoolExecutor(1, thread_name_prefix="bench-observe") as worker:
+        for session in range(len(scene.preset.frames)):
+            slam.new_session(session)
+            rendered = enumerate(scene.frames(session))
+            current = next(rendered, None)
+            observation: Observation | None = None
+            poses = []
+            while current is not None:
+                position, (image, pose) = current
+                poses.append(pose)
+                orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
+                following = next(rendered, None)
+                tick = perf_counter()
+                if observation is None:
+                    observation = slam.observe(image)
+                ahead = None if following is None else worker.submit(slam.observe, following[1][0])
+                frame_id = slam.insert_frame(observation, prior=pose if position == 0 else None)
+                observation = None if ahead is None else ahead.result()
+                run.samples.append(
+                    _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)
+                )
+                current = following
+                frame += 1
+                if bar is not None:
+                    bar.update()
+            truth[session] = np.array(poses, dtype=np.float64)
+            run.snapshots[session] = slam.poses()[session]
+    _finish([slam], [run])
     return truth
 
 
@@ -205,7 +266,7 @@ def run_long(
         slam = Slam.create(map_path, config, scene.camera, vocabulary, overwrite=True)
     run = ProfileRun(config.method, config)
     with slam, _progress(scenario.frames, f"bench {config.method}", progress) as bar:
-        truth = _feed(scene, [slam], [run], orb_every, bar)
+        truth = _feed_pipelined(scene, slam, run, orb_every, bar)
     return LongRun(
         scenario,
         run,

@@ -1,0 +1,93 @@
+"""`Slam.observe` and `Slam.insert_frames`: the pipelined front end builds the same map as
+inserting frame by frame, and a bad frame stops it without losing the frames before."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from gtslam import Config, Dataset, FrameError, FrameInput, Session, Slam
+from gtslam.place import Vocabulary
+
+
+def _inputs(session: Session) -> list[FrameInput]:
+    """The session's frames as the paper's driver feeds them, images loaded on demand."""
+    return [
+        FrameInput(f.image, f.pose if f.index == 0 else None, (session.session, f.index))
+        for f in session
+    ]
+
+
+def _loops(slam: Slam) -> list[tuple[object, ...]]:
+    return [
+        (loop.frame, loop.cand_frame, loop.bow_score, loop.matches, loop.pose, loop.accepted)
+        for loop in slam.loop_closures()
+    ]
+
+
+@pytest.mark.parametrize(
+    ("method", "profile"), [("kld", "default"), ("jih", "default"), ("kld", "paper")]
+)
+def test_insert_frames_builds_the_same_map(
+    method: str, profile: str, tiny_dataset: Dataset, vocabulary: Vocabulary
+) -> None:
+    config = Config.for_profile(profile, method)
+    one = Slam(config, tiny_dataset.camera, vocabulary)
+    piped = Slam(config, tiny_dataset.camera, vocabulary)
+    for session in tiny_dataset.sessions:
+        one.new_session(session.session)
+        piped.new_session(session.session)
+        ids = [one.insert_frame(f.image(), f.prior, f.source) for f in _inputs(session)]
+        assert list(piped.insert_frames(_inputs(session))) == ids
+    for key, poses in one.poses().items():
+        np.testing.assert_array_equal(piped.poses()[key], poses)
+    assert _loops(piped) == _loops(one)
+    for a, b in zip(one.frames(), piped.frames(), strict=True):
+        assert (a.frame, a.session, a.odometry, a.source) == (
+            b.frame,
+            b.session,
+            b.odometry,
+            b.source,
+        )
+        assert a.kld == b.kld or (np.isnan(a.kld) and np.isnan(b.kld))
+        assert b.times.total_s >= b.times.features_s > 0.0  # the worker's time is counted
+
+
+def test_an_observation_made_ahead_is_the_image(tiny_dataset: Dataset) -> None:
+    image = tiny_dataset.sessions[0][0].image()
+    slam = Slam(Config.default("kld"), tiny_dataset.camera)
+    observation = slam.observe(image)
+    assert observation.counts is not None
+    assert observation.counts.sum() == 3 * image.shape[0] * image.shape[1]
+    assert observation.gray_png is None
+    assert observation.seconds > 0.0
+    direct = Slam(Config.default("kld"), tiny_dataset.camera)
+    direct.insert_frame(image)
+    slam.insert_frame(observation)
+    np.testing.assert_array_equal(slam.poses()[0], direct.poses()[0])
+    other = Slam(Config.default("original-single"), tiny_dataset.camera)
+    with pytest.raises(ValueError, match="different method"):
+        other.insert_frame(observation)
+    assert other.frames() == []
+
+
+def test_a_bad_frame_stops_insert_frames_after_the_good_ones(tiny_dataset: Dataset) -> None:
+    session = tiny_dataset.sessions[0]
+    inputs = _inputs(session)[:4]
+    inputs[2] = FrameInput(session[2].image()[:100])  # wrong size
+    slam = Slam(Config.default("kld"), tiny_dataset.camera)
+    slam.new_session(0)
+    frames = slam.insert_frames(inputs)
+    assert [next(frames), next(frames)] == [0, 1]
+    with pytest.raises(FrameError, match="320x180"):
+        next(frames)
+    assert len(slam.frames()) == 2
+
+    def unreadable() -> np.ndarray:
+        raise OSError("disk gone")
+
+    with pytest.raises(OSError, match="disk gone"):
+        list(slam.insert_frames([FrameInput(session[2].image), FrameInput(unreadable)]))
+    assert len(slam.frames()) == 3
+    with pytest.raises(TypeError, match="FrameInput"):
+        list(slam.insert_frames([session[3].image()]))  # type: ignore[list-item]
+    assert len(slam.frames()) == 3
