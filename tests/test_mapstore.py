@@ -444,6 +444,26 @@ def test_corrupt_content_fails_its_checksum(map_copy: Path) -> None:
             Slam.open(path)
 
 
+def test_a_map_from_before_live_frames_continues_without_it(map_copy: Path) -> None:
+    """A map whose stored configuration has no ``session.live_frames`` (written before it
+    existed) reopens with ``live_frames = None``, the freezing it was built with."""
+    from gtslam.mapstore import _crc
+
+    with sqlite3.connect(map_copy) as db:
+        meta = dict(db.execute("SELECT key, value FROM meta"))
+        config = "\n".join(
+            line for line in meta["config"].splitlines() if not line.startswith("live_frames")
+        )
+        assert config != meta["config"]
+        crc = _crc([meta["format_version"], config, meta["camera"]])
+        db.execute("UPDATE meta SET value = ? WHERE key = 'config'", (config,))
+        db.execute("UPDATE meta SET value = ? WHERE key = 'header_crc'", (str(crc),))
+    db.close()
+    with Slam.open(map_copy, readonly=True) as slam:
+        assert slam.config.session.live_frames is None
+        assert slam.config.session.live_sessions == Config.default().session.live_sessions
+
+
 def test_corrupt_rows_are_refused(map_copy: Path) -> None:
     statements = [
         "UPDATE frames SET descriptors = x'00' WHERE frame = 3",

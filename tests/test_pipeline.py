@@ -3,6 +3,8 @@ inserting frame by frame, and a bad frame stops it without losing the frames bef
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 import pytest
 from gtslam import Config, Dataset, FrameError, FrameInput, Session, Slam
@@ -88,6 +90,19 @@ def test_a_bad_frame_stops_insert_frames_after_the_good_ones(tiny_dataset: Datas
     with pytest.raises(OSError, match="disk gone"):
         list(slam.insert_frames([FrameInput(session[2].image), FrameInput(unreadable)]))
     assert len(slam.frames()) == 3
-    with pytest.raises(TypeError, match="FrameInput"):
+    with pytest.raises(TypeError, match="FrameInput items, got ndarray"):
         list(slam.insert_frames([session[3].image()]))  # type: ignore[list-item]
     assert len(slam.frames()) == 3
+    # A bad next item or a failing input iterator: the frame before it still goes in.
+    for bad in (session[4].image(), None):
+        with pytest.raises(TypeError, match="FrameInput items"):
+            list(slam.insert_frames([FrameInput(session[3].image), bad]))  # type: ignore[list-item]
+    assert len(slam.frames()) == 5
+
+    def failing() -> Iterator[FrameInput]:
+        yield FrameInput(session[5].image)
+        raise RuntimeError("camera unplugged")
+
+    with pytest.raises(RuntimeError, match="unplugged"):
+        list(slam.insert_frames(failing()))
+    assert len(slam.frames()) == 6

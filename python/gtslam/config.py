@@ -32,14 +32,15 @@ Default-profile choices (each differs from the paper profile; measured on the sy
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
   two sessions (method.md §8.1 item 1).
 * ``session.live_sessions = 1``, ``session.live_frames = 250`` and ``loop.max_loops = 1``:
-  once the map outgrows 250 frames only the current session is optimised, finished ones are
-  frozen (loops to them become exact priors on the current frame), and verification stops at
-  the first accepted loop, so the cost per frame stays flat as the map grows (method.md §8.3;
-  measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor covered by many sessions
-  grew to 117 ms per frame at 1 200 frames). A map of up to 250 frames is optimised whole, so
-  short sessions are still refined by the next ones (small preset: a first session that closes
-  no loop of its own inherited 1.6 mm drift into every later session when frozen at once);
-  two live sessions of 500 frames would cost hundreds of ms per frame.
+  the current session and every session that began within the last 250 frames are optimised,
+  older ones are frozen (loops to them become exact priors on the current frame), and
+  verification stops at the first accepted loop, so the cost per frame stays flat as the map
+  grows (method.md §8.3; measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor
+  covered by many sessions grew to 117 ms per frame at 1 200 frames). With sessions of 250
+  frames or more only the current one is live; a map of up to 250 frames is optimised whole,
+  so short sessions are still refined by the next ones (small preset: a first session that
+  closes no loop of its own inherited 1.6 mm drift into every later session when frozen at
+  once); two live sessions of 500 frames would cost hundreds of ms per frame.
 """
 
 from __future__ import annotations
@@ -271,7 +272,10 @@ class SessionConfig:
     linking two variables, so that the back end's cost per frame does not grow with the map.
     ``live_frames``: an older session also stays live while it and the sessions after it hold
     at most this many frames (``None``: no such allowance), so a small map is optimised whole
-    and a session is refined by the next ones until the map outgrows the allowance.
+    and a session is refined by the next ones until the map outgrows the allowance. Loops
+    closed to a session while it was live stay in the graph after it freezes, so it can still
+    move a little with the session they link it to; the anchors of later loops to it take its
+    estimate at that time as fixed (an approximation only in this hand-over).
     """
 
     prior_variance: float = 1e-5

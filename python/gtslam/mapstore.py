@@ -532,7 +532,11 @@ class MapStore:
             header = [meta["format_version"], meta["config"], meta["camera"]]
             if str(_crc(header)) != meta["header_crc"]:
                 raise ValueError("the configuration or camera fails its checksum")
-            config = Config.from_dict(tomllib.loads(meta["config"]))
+            document = tomllib.loads(meta["config"])
+            # Maps written before session.live_frames existed froze sessions by
+            # live_sessions alone; they continue that way.
+            document.setdefault("session", {}).setdefault("live_frames", "none")
+            config = Config.from_dict(document)
             data = json.loads(meta["camera"])
             camera = Camera(
                 np.array(data["K"], dtype=np.float64),

@@ -49,6 +49,8 @@ OdometryStatus = Literal["first", "ok", "fallback", "boundary", "boundary-skippe
 Reason = Literal["accepted", "no-overlap", "few-matches", "estimation-failed", "covariance"]
 
 _KLD_METHODS = ("kld", "kld-gray", "kld-overlap")
+#: Marks the end of :meth:`Slam.insert_frames`' input.
+_END = object()
 _OVERLAP_METHODS = ("overlap", "kld-overlap")
 
 
@@ -117,7 +119,7 @@ class Observation:
     _maker: tuple[object, ...] = field(repr=False)
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True, slots=True, eq=False)
 class FrameInput:
     """One frame for :meth:`Slam.insert_frames`: the BGR image, or a function that returns it
     (called on the worker thread, so loading overlaps too), and the ``prior`` and ``source``
@@ -570,13 +572,16 @@ class Slam:
         """Insert frames into the current session in order, yielding each frame id as
         :meth:`insert_frame` returns it, while one worker thread loads the next frame and runs
         :meth:`observe` on it: ORB extraction (which releases the GIL) overlaps the rest of the
-        pipeline. The map is the same as from inserting the frames one by one.
+        pipeline. The map is the same as from inserting the frames one by one. The iterator
+        ``frames`` is read one frame ahead of the insertions (nothing runs before the first
+        ``next``).
 
         Raises
         ------
         TypeError, ValueError, FrameError, MapError
-            As :meth:`insert_frame` (or whatever a frame's image function raises), when the
-            failing frame's turn comes: every earlier frame is inserted, no later one.
+            As :meth:`insert_frame` (or whatever a frame's image function or ``frames``
+            raises), when the failing frame's turn comes: every earlier frame is inserted, no
+            later one.
 
         Examples
         --------
@@ -585,20 +590,28 @@ class Slam:
         """
         with ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
             items = iter(frames)
-            ahead = self._submit_observe(worker, next(items, None))
+            ahead = self._submit_observe(worker, next(items, _END))
             while ahead is not None:
                 item, observed = ahead
                 observation = observed.result()
-                ahead = self._submit_observe(worker, next(items, None))
+                try:
+                    ahead = self._submit_observe(worker, next(items, _END))
+                except Exception:
+                    # The next item is unusable: this frame still goes in before the error.
+                    yield self.insert_frame(observation, item.prior, item.source)
+                    raise
                 yield self.insert_frame(observation, item.prior, item.source)
 
     def _submit_observe(
-        self, worker: ThreadPoolExecutor, item: FrameInput | None
+        self, worker: ThreadPoolExecutor, item: object
     ) -> tuple[FrameInput, Future[Observation]] | None:
-        if item is None:
+        """Start observing ``item`` on ``worker`` (``None`` at the end of the input)."""
+        if item is _END:
             return None
         if not isinstance(item, FrameInput):
-            raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {item!r}")
+            raise TypeError(
+                f"insert_frames needs gtslam.FrameInput items, got {type(item).__name__}"
+            )
         image = item.image
         return item, worker.submit(lambda: self.observe(image() if callable(image) else image))
 

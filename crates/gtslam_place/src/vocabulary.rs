@@ -23,7 +23,7 @@ pub const MAX_K: usize = 1024;
 pub const MAX_LEVELS: usize = 32;
 /// Marks a node that is not a word.
 const NO_WORD: u32 = u32::MAX;
-/// Descriptors that descend the tree together in [`Vocabulary::transform`].
+/// Descriptors that descend the tree together (`words_of`, behind every transform).
 const DESCENT_GROUP: usize = 16;
 
 /// A non-root node of a vocabulary tree in DBoW2's layout: ids run from 1 (the root is node 0
@@ -484,6 +484,58 @@ pub(crate) mod tests {
 
     pub(crate) fn descriptor(byte: u8) -> Descriptor {
         Descriptor::from_bytes(&[byte; DESCRIPTOR_BYTES])
+    }
+
+    /// The word of `d` by a plain descent over [`Vocabulary::tree`]: the closest child, the
+    /// first listed on ties, until a node without children.
+    fn reference_word(nodes: &[TreeNode], words: &[TreeWord], d: &Descriptor) -> u32 {
+        let mut at = 0u32;
+        loop {
+            let mut best: Option<(u32, u32)> = None;
+            for child in nodes.iter().filter(|n| n.parent == at && n.id != 0) {
+                let distance = d.distance(&child.descriptor);
+                if best.is_none_or(|(_, b)| distance < b) {
+                    best = Some((child.id, distance));
+                }
+            }
+            match best {
+                Some((id, _)) => at = id,
+                None => {
+                    return words
+                        .iter()
+                        .find(|w| w.node == at)
+                        .map_or(u32::MAX, |w| w.word)
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn grouped_descent_equals_a_plain_descent() -> Result<(), PlaceError> {
+        let images = crate::train::tests::clustered_images(12, 40, 3);
+        let config = crate::TrainConfig {
+            k: 3,
+            levels: 4,
+            seed: 2,
+        };
+        let vocabulary = Vocabulary::train(&images, &config)?;
+        let (nodes, words) = vocabulary.tree();
+        // 53 descriptors: three full groups of 16 and a short one, plus exact centres (ties
+        // between equal children are the first listed).
+        let mut queries: Vec<Descriptor> = images.concat().into_iter().take(45).collect();
+        queries.extend(
+            nodes
+                .iter()
+                .step_by(nodes.len().div_ceil(8))
+                .map(|n| n.descriptor),
+        );
+        let found = vocabulary.words_of(&queries);
+        assert_eq!(found.len(), queries.len());
+        for (d, &word) in queries.iter().zip(&found) {
+            assert_eq!(word, reference_word(&nodes, &words, d));
+            assert_eq!(vocabulary.word(d), word);
+        }
+        Ok(())
     }
 
     /// Root → {1: (word 0), 2 → {3: (word 2), 4: (word 1)}}, listed out of breadth-first order.

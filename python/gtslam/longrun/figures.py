@@ -34,7 +34,8 @@ def long_run_figure(
     path: Path,
 ) -> None:
     """Four panels: every frame's time with the window median, p95 and bare ORB median; the
-    stages' window medians stacked; resident memory; and each session's position RMSE."""
+    main thread's stages' window medians stacked, with the worker's features beside them;
+    resident memory; and each session's position RMSE."""
     figure, (times, stages, memory, accuracy) = _new(2, 2, 13, 8.5)
     centres = _centres(rows)
     times.plot(frames, total_ms, ",", color="0.6", label="each frame")
@@ -46,11 +47,18 @@ def long_run_figure(
         times.plot(centres, [r[key] for r in rows], style, linewidth=2, label=name)
     times.set_ylim(0, 3 * max(r["p95_ms"] for r in rows))
     times.set(xlabel="frame index", ylabel="time per frame [ms]", title="Frame time")
-    names = ("features", "match", "place", "estimate", "backend")
+    # The features run on the worker thread beside the other stages, so they are a line of
+    # their own next to the main thread's stages stacked.
+    names = ("match", "place", "estimate", "backend")
     stages.stackplot(
         centres, [[r[f"{n}_median_ms"] for r in rows] for n in names], labels=names, alpha=0.8
     )
-    stages.set(xlabel="frame index", ylabel="median time [ms]", title="Stages (window medians)")
+    stages.plot(centres, [r["features_median_ms"] for r in rows], "k-", label="features (worker)")
+    stages.set(
+        xlabel="frame index",
+        ylabel="median time [ms]",
+        title="Stages (window medians): main thread stacked, features beside",
+    )
     memory.plot(centres, [r["rss_mb"] for r in rows], ".-")
     memory.set(xlabel="frame index", ylabel="resident memory [MB]", title="Process memory")
     from matplotlib.ticker import MaxNLocator

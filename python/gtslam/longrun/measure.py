@@ -50,8 +50,10 @@ _PAGE_BYTES = os.sysconf("SC_PAGE_SIZE")
 
 @dataclass(frozen=True, slots=True)
 class FrameSample:
-    """One frame's measurements: seconds per stage (``total_s`` is the whole frame), the bare
-    ORB seconds on the same image (NaN when not sampled) and the resident memory after it."""
+    """One frame's measurements: ``total_s`` the frame's wall time (in the long run its
+    pipelined window, see :func:`_feed_pipelined`), seconds per stage (``features_s`` ran on the
+    worker thread in the previous window, except for a session's first frame), the bare ORB
+    seconds on the same image (NaN when not sampled) and the resident memory after it."""
 
     frame: int
     session: int
