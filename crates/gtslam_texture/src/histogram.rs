@@ -210,6 +210,29 @@ pub fn histograms(image: ArrayView3<'_, u8>) -> Result<Array2<f64>, TextureError
     Ok(histogram_counts(image)?.mapv(|n| n as f64 / pixels))
 }
 
+/// Checks that `counts` is `(C, 256)` with `1 <= C <= 4` and that every row has the same sum
+/// (as counts of whole images do); returns that sum, the pixels per channel.
+pub(crate) fn check_counts(counts: ArrayView2<'_, u64>) -> Result<u64, TextureError> {
+    let (rows, cols) = counts.dim();
+    if !(1..=4).contains(&rows) || cols != BINS {
+        return Err(TextureError::HistogramShape {
+            name: "counts",
+            rows,
+            cols,
+        });
+    }
+    let sums = counts
+        .rows()
+        .into_iter()
+        .map(|row| row.iter().try_fold(0u64, |s, &n| s.checked_add(n)))
+        .collect::<Option<Vec<u64>>>()
+        .ok_or(TextureError::CountOverflow)?;
+    if sums.iter().any(|&s| s != sums[0]) {
+        return Err(TextureError::UnequalCounts { sums });
+    }
+    Ok(sums[0])
+}
+
 /// Pooled per-channel intensity counts over many images, without storing the images.
 ///
 /// This is the KLD baseline of a session: [`add`](Self::add) every image of the session, then
@@ -247,23 +270,7 @@ impl HistogramAccumulator {
     /// Every row must have the same sum, as counts of whole images do. The restored accumulator
     /// reports 0 [`images`](Self::images): that count covers only images added to this object.
     pub fn from_counts(counts: Array2<u64>) -> Result<Self, TextureError> {
-        let (rows, cols) = counts.dim();
-        if !(1..=4).contains(&rows) || cols != BINS {
-            return Err(TextureError::HistogramShape {
-                name: "counts",
-                rows,
-                cols,
-            });
-        }
-        let sums = counts
-            .rows()
-            .into_iter()
-            .map(|row| row.iter().try_fold(0u64, |s, &n| s.checked_add(n)))
-            .collect::<Option<Vec<u64>>>()
-            .ok_or(TextureError::CountOverflow)?;
-        if sums.iter().any(|&s| s != sums[0]) {
-            return Err(TextureError::UnequalCounts { sums });
-        }
+        check_counts(counts.view())?;
         Ok(Self {
             counts: Some(counts),
             images: 0,

@@ -3,7 +3,7 @@
 use ndarray::{ArrayView2, ArrayView3};
 
 use crate::error::TextureError;
-use crate::histogram::{histogram_counts, BINS};
+use crate::histogram::{check_counts, histogram_counts, BINS};
 
 /// The paper's epsilon inside the logarithm.
 pub const DEFAULT_EPS: f64 = 1e-20;
@@ -89,13 +89,6 @@ pub fn kld_score(
     eps: f64,
     skip_empty: bool,
 ) -> Result<f64, TextureError> {
-    check_baseline(baseline)?;
-    if image.dim().2 != baseline.nrows() {
-        return Err(TextureError::ChannelMismatch {
-            expected: baseline.nrows(),
-            got: image.dim().2,
-        });
-    }
     kld_score_counts(histogram_counts(image)?.view(), baseline, eps, skip_empty)
 }
 
@@ -120,44 +113,23 @@ pub fn kld_score_counts(
     skip_empty: bool,
 ) -> Result<f64, TextureError> {
     check_baseline(baseline)?;
-    let (rows, cols) = counts.dim();
-    if cols != BINS || !(1..=4).contains(&rows) {
-        return Err(TextureError::HistogramShape {
-            name: "counts",
-            rows,
-            cols,
-        });
-    }
+    let pixels = check_counts(counts)?;
+    let rows = counts.nrows();
     if rows != baseline.nrows() {
         return Err(TextureError::ChannelMismatch {
             expected: baseline.nrows(),
             got: rows,
         });
     }
-    let pixels = row_sums(counts)?;
+    if pixels == 0 {
+        return Err(TextureError::EmptyCounts);
+    }
     let mut total = 0.0;
     for (pc, qc) in counts.rows().into_iter().zip(baseline.rows()) {
         let p: Vec<f64> = pc.iter().map(|&n| n as f64 / pixels as f64).collect();
         total += kl_divergence(&p, &qc.to_vec(), eps, skip_empty)?;
     }
     Ok(total / rows as f64)
-}
-
-/// The common, positive row sum of one image's counts.
-fn row_sums(counts: ArrayView2<'_, u64>) -> Result<u64, TextureError> {
-    let sums = counts
-        .rows()
-        .into_iter()
-        .map(|row| row.iter().try_fold(0u64, |s, &n| s.checked_add(n)))
-        .collect::<Option<Vec<u64>>>()
-        .ok_or(TextureError::CountOverflow)?;
-    if sums.iter().any(|&s| s != sums[0]) {
-        return Err(TextureError::UnequalCounts { sums });
-    }
-    if sums[0] == 0 {
-        return Err(TextureError::EmptyCounts);
-    }
-    Ok(sums[0])
 }
 
 /// Fails unless `baseline` is `(C, 256)`, `1 <= C <= 4`, of finite non-negative entries.
