@@ -9,7 +9,7 @@ import pytest
 import reference
 import shapely
 from gtslam import _core, footprint, ground_points, overlap_area, overlap_areas
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
 from scipy.spatial import ConvexHull, QhullError
@@ -501,6 +501,15 @@ def test_property_symmetric_and_bounded(a: Array, b: Array) -> None:
 
 @settings(max_examples=300, deadline=None)
 @given(polygons, polygons, st.floats(-np.pi, np.pi), coordinate, coordinate)
+# Found by hypothesis: a hull with vertex (0, 0) twice, 1e-109 apart; once moved, the tiny edge
+# between the copies pointed down and clipped the overlap (0.125 m²) to nothing.
+@example(
+    a=np.array([[0.0, -1.0], [-2.989597421947381e-109, 3.9476674279339816e-227], [0, 0], [1, -1]]),
+    b=np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]),
+    theta=0.0,
+    x=1.0,
+    y=0.0,
+)
 def test_property_invariant_under_rigid_motion(
     a: Array, b: Array, theta: float, x: float, y: float
 ) -> None:

@@ -40,6 +40,8 @@ struct Convex<'a> {
     vertices: &'a [Point2<f64>],
     /// +1 counter-clockwise, -1 clockwise, 0 degenerate (all vertices on one line).
     orientation: f64,
+    /// Edges no longer than this are repeated vertices (their direction means nothing).
+    tolerance: f64,
     min: Point2<f64>,
     max: Point2<f64>,
 }
@@ -65,13 +67,14 @@ impl<'a> Convex<'a> {
             .fold((vertices[0], vertices[0]), |(lo, hi), p| {
                 (lo.inf(p), hi.sup(p))
             });
+        let tolerance = LENGTH_TOLERANCE * (max - min).amax();
         let mut polygon = Self {
             vertices,
             orientation: 0.0,
+            tolerance,
             min,
             max,
         };
-        let tolerance = LENGTH_TOLERANCE * (max - min).amax();
         if !polygon.is_collinear(tolerance) {
             polygon.orientation = turning_direction(vertices, tolerance)?;
         }
@@ -175,6 +178,11 @@ fn clip(clipper: &Convex<'_>, subject: &[Point2<f64>], work: &mut Workspace) {
         };
         let start = clipper.vertices[i];
         let edge = clipper.vertices[(i + 1) % n] - start;
+        if edge.norm() <= clipper.tolerance {
+            // A repeated vertex: the validation skipped this edge, and its direction (rounding
+            // noise) would clip by an arbitrary half-plane.
+            continue;
+        }
         // Positive inside (left of a counter-clockwise edge).
         let side = |p: &Point2<f64>| clipper.orientation * edge.perp(&(p - start));
         scratch.clear();
@@ -389,6 +397,21 @@ mod tests {
         check(&a, &square(0.5, 0.5, 1.0), 0.25)?;
         assert_eq!(Convex::new(&a).map(|c| c.orientation), Ok(1.0));
         Ok(())
+    }
+
+    #[test]
+    fn nearly_repeated_vertices_do_not_clip() -> Result<(), GeometryError> {
+        // Found by hypothesis: a hull whose vertex (1, 0) appears twice, 4e-227 apart; the
+        // tiny edge between them once clipped by a half-plane pointing the wrong way.
+        let triangle = pts(&[
+            (1.0, -1.0),
+            (1.0, 3.947_667_427_933_981_6e-227),
+            (1.0, 0.0),
+            (2.0, -1.0),
+        ]);
+        check(&triangle, &square(0.5, -0.5, 1.0), 0.125)?;
+        let exact = pts(&[(1.0, -1.0), (1.0, 0.0), (2.0, -1.0)]);
+        check(&exact, &square(0.5, -0.5, 1.0), 0.125)
     }
 
     #[test]
