@@ -206,21 +206,31 @@ pub fn histogram_counts(image: ArrayView3<'_, u8>) -> Result<Array2<u64>, Textur
 /// # Ok::<(), gtslam_texture::TextureError>(())
 /// ```
 pub fn histograms(image: ArrayView3<'_, u8>) -> Result<Array2<f64>, TextureError> {
-    let pixels = (image.dim().0 * image.dim().1) as f64;
-    Ok(histogram_counts(image)?.mapv(|n| n as f64 / pixels))
+    let pixels = (image.dim().0 * image.dim().1) as u64;
+    Ok(normalise(histogram_counts(image)?.view(), pixels))
+}
+
+/// Counts divided by the pixels per channel: one distribution per row.
+pub(crate) fn normalise(counts: ArrayView2<'_, u64>, pixels: u64) -> Array2<f64> {
+    let pixels = pixels as f64;
+    counts.mapv(|n| n as f64 / pixels)
+}
+
+/// Fails unless a histogram array of shape `(rows, cols)` is `(C, 256)` with `1 <= C <= 4`.
+pub(crate) fn check_shape(
+    name: &'static str,
+    (rows, cols): (usize, usize),
+) -> Result<(), TextureError> {
+    if !(1..=4).contains(&rows) || cols != BINS {
+        return Err(TextureError::HistogramShape { name, rows, cols });
+    }
+    Ok(())
 }
 
 /// Checks that `counts` is `(C, 256)` with `1 <= C <= 4` and that every row has the same sum
 /// (as counts of whole images do); returns that sum, the pixels per channel.
 pub(crate) fn check_counts(counts: ArrayView2<'_, u64>) -> Result<u64, TextureError> {
-    let (rows, cols) = counts.dim();
-    if !(1..=4).contains(&rows) || cols != BINS {
-        return Err(TextureError::HistogramShape {
-            name: "counts",
-            rows,
-            cols,
-        });
-    }
+    check_shape("counts", counts.dim())?;
     let sums = counts
         .rows()
         .into_iter()
@@ -340,7 +350,7 @@ impl HistogramAccumulator {
         if pixels == 0 {
             return Err(TextureError::EmptyAccumulator);
         }
-        Ok(counts.mapv(|n| n as f64 / pixels as f64))
+        Ok(normalise(counts.view(), pixels))
     }
 
     /// The channel count, or `None` before the first image.

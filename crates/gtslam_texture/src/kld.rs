@@ -3,7 +3,7 @@
 use ndarray::{ArrayView2, ArrayView3};
 
 use crate::error::TextureError;
-use crate::histogram::{check_counts, histogram_counts, BINS};
+use crate::histogram::{check_counts, check_shape, histogram_counts, normalise};
 
 /// The paper's epsilon inside the logarithm.
 pub const DEFAULT_EPS: f64 = 1e-20;
@@ -125,23 +125,19 @@ pub fn kld_score_counts(
         return Err(TextureError::EmptyCounts);
     }
     let mut total = 0.0;
-    for (pc, qc) in counts.rows().into_iter().zip(baseline.rows()) {
-        let p: Vec<f64> = pc.iter().map(|&n| n as f64 / pixels as f64).collect();
-        total += kl_divergence(&p, &qc.to_vec(), eps, skip_empty)?;
+    for (pc, qc) in normalise(counts, pixels)
+        .rows()
+        .into_iter()
+        .zip(baseline.rows())
+    {
+        total += kl_divergence(&pc.to_vec(), &qc.to_vec(), eps, skip_empty)?;
     }
     Ok(total / rows as f64)
 }
 
 /// Fails unless `baseline` is `(C, 256)`, `1 <= C <= 4`, of finite non-negative entries.
 fn check_baseline(baseline: ArrayView2<'_, f64>) -> Result<(), TextureError> {
-    let (rows, cols) = baseline.dim();
-    if !(1..=4).contains(&rows) || cols != BINS {
-        return Err(TextureError::HistogramShape {
-            name: "baseline",
-            rows,
-            cols,
-        });
-    }
+    check_shape("baseline", baseline.dim())?;
     match baseline
         .indexed_iter()
         .find(|(_, v)| !(v.is_finite() && **v >= 0.0))
