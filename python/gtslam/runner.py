@@ -122,13 +122,10 @@ def run_dataset(
                 start = stored.get(session.session, 0)
                 if session.session not in stored:
                     slam.new_session(session.session)
+                todo = ((p, session[p]) for p in range(start, len(session)))
                 inputs = (
-                    FrameInput(
-                        session[position].image,
-                        session[position].pose if position == 0 else None,
-                        (session.session, session[position].index),
-                    )
-                    for position in range(start, len(session))
+                    FrameInput(f.image, f.pose if p == 0 else None, (session.session, f.index))
+                    for p, f in todo
                 )
                 for _ in slam.insert_frames(inputs):
                     bar.update()

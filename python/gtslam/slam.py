@@ -49,9 +49,9 @@ OdometryStatus = Literal["first", "ok", "fallback", "boundary", "boundary-skippe
 Reason = Literal["accepted", "no-overlap", "few-matches", "estimation-failed", "covariance"]
 
 _KLD_METHODS = ("kld", "kld-gray", "kld-overlap")
+_OVERLAP_METHODS = ("overlap", "kld-overlap")
 #: Marks the end of :meth:`Slam.insert_frames`' input.
 _END = object()
-_OVERLAP_METHODS = ("overlap", "kld-overlap")
 
 
 @dataclass(slots=True)
@@ -184,6 +184,8 @@ class Slam:
         self._camera = camera
         self._vocabulary = vocabulary
         self._footprint = camera.footprint(config.ground.projection)
+        # What an Observation depends on: only one made with equal settings may be inserted.
+        self._observer = (config.method, config.orb, config.ground.projection, camera)
         self._graph = PoseGraph(config.backend)
         self._database: PlaceDatabase | None = None
         self._database_frames: list[int] = []
@@ -469,12 +471,7 @@ class Slam:
         texture = self._kld_image(image_bgr)
         counts = None if texture is None else histogram_counts(texture)
         gray = _encode_gray(image_bgr) if self._config.method == "jih" else None
-        return Observation(features, counts, gray, perf_counter() - start, self._observer())
-
-    def _observer(self) -> tuple[object, ...]:
-        """What an :class:`Observation` depends on: only equal ones may be inserted here."""
-        config = self._config
-        return (config.method, config.orb, config.ground.projection, self._camera)
+        return Observation(features, counts, gray, perf_counter() - start, self._observer)
 
     def insert_frame(
         self,
@@ -522,7 +519,7 @@ class Slam:
         ahead = 0.0
         if isinstance(image_bgr, Observation):
             observation, ahead = image_bgr, image_bgr.seconds
-            if observation._maker != self._observer():
+            if observation._maker != self._observer:
                 raise ValueError(
                     "the observation was made for a different method, ORB, ground projection "
                     "or camera than this map's"

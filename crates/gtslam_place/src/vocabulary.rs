@@ -379,7 +379,8 @@ impl Vocabulary {
     /// # Ok::<(), gtslam_place::PlaceError>(())
     /// ```
     pub fn transform(&self, descriptors: &[Descriptor]) -> BowVector {
-        let contributions: Vec<(u32, f64)> = words_of(self, descriptors)
+        let contributions: Vec<(u32, f64)> = self
+            .words_of(descriptors)
             .into_iter()
             .map(|word| (word, self.idf[word as usize]))
             .filter(|&(_, w)| w > 0.0)

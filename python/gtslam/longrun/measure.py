@@ -205,7 +205,8 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
     insertion of frame ``i`` and the worker's observation of frame ``i + 1`` (and, for a
     session's first frame, its own observation), and ends when both are done. The worker is
     idle outside the windows, so the windows add up to all the work and none of it hides
-    behind rendering.
+    behind rendering. (It does not call :meth:`Slam.insert_frames`, which would read, and so
+    render, the next frame between two insertions: inside the timing.)
     """
     orb = run.config.orb.create()
     truth: Poses = {}
