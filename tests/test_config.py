@@ -7,13 +7,23 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, resolve_config
-from gtslam.config import METHODS, PROFILES, Config
+from gtslam.cli import build_parser
+from gtslam.commands.run import PROFILE_CHOICES, resolve_config
+from gtslam.config import PROFILES, Config
 from gtslam.errors import ConfigError
+from gtslam.methods import METHODS
 
 
 def test_method_and_profile_lists_agree_with_the_cli() -> None:
-    assert METHOD_CHOICES == METHODS
+    parser = build_parser()
+    args = parser.parse_args(["run", "DATA", "--out", "OUT"])
+    assert args.command == "run"
+    run_parser = next(
+        action
+        for action in parser._subparsers._group_actions[0].choices["run"]._actions  # type: ignore[union-attr]
+        if action.dest == "method"
+    )
+    assert tuple(run_parser.choices) == tuple(METHODS)
     assert set(PROFILE_CHOICES) == set(PROFILES)
 
 
@@ -52,7 +62,7 @@ def test_default_profile_fixes_the_flaws() -> None:
     assert config.loop.loop_kernel != "none"
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", tuple(METHODS))
 @pytest.mark.parametrize("profile", PROFILES)
 def test_toml_round_trip(method: str, profile: str, tmp_path: Path) -> None:
     config = Config.for_profile(profile, method)

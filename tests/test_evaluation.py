@@ -18,13 +18,12 @@ from gtslam.evaluation.loops import (
     confusion_matrix,
     kept_and_removed_errors,
     label_loops,
-    relative_pose,
     session_matrix,
-    world_footprint,
 )
 from gtslam.evaluation.names import label, result_name, split_name
 from gtslam.evaluation.rundata import read_columns
 from gtslam.evaluation.wear import GRID_COLUMNS, image_centres, wear_grid
+from gtslam.se2 import between, transform_points
 from shapely.geometry import Polygon
 
 
@@ -130,7 +129,7 @@ def test_relative_pose_matches_gtsam(rng: np.random.Generator) -> None:
     for _ in range(50):
         a, b = rng.uniform(-5, 5, 3), rng.uniform(-5, 5, 3)
         expected = gtsam.Pose2(*a).between(gtsam.Pose2(*b))
-        mine = relative_pose(a, b)
+        mine = between(a, b)
         np.testing.assert_allclose(mine[:2], [expected.x(), expected.y()], atol=1e-12)
         assert math.isclose(
             math.remainder(mine[2] - expected.theta(), 2 * math.pi), 0, abs_tol=1e-12
@@ -160,7 +159,7 @@ def test_label_loops_against_shapely_and_gtsam(tiny_dataset: Dataset) -> None:
     )
     labelled = label_loops(loops, truth, camera)
     footprint = camera.footprint("exact")
-    shapes = [Polygon(world_footprint(footprint, pose)) for pose in truth[0]]
+    shapes = [Polygon(transform_points(pose, footprint)) for pose in truth[0]]
     assert labelled["true_overlap_m2"][0] == pytest.approx(
         shapes[0].intersection(shapes[1]).area, rel=1e-9
     )

@@ -14,12 +14,12 @@ import pytest
 from evo.tools import file_interface
 from gtslam import Dataset
 from gtslam.cli import main
-from gtslam.commands.run import METHOD_CHOICES
 from gtslam.evaluation import paths
 from gtslam.evaluation.loops import LABEL_COLUMNS
 from gtslam.evaluation.rundata import read_columns
 from gtslam.evaluation.timing import TIMING_COLUMNS
 from gtslam.evaluation.wear import GRID_COLUMNS
+from gtslam.methods import METHODS
 from gtslam.runner import LOOP_COLUMNS
 from shapely.geometry import Polygon
 from test_evaluation import evo_rmse
@@ -61,7 +61,7 @@ def _truth(dataset: Dataset) -> dict[int, np.ndarray]:
 
 def test_every_run_directory(report: Path, tiny_dataset: Dataset) -> None:
     frames = tiny_dataset.frame_count
-    for method in METHOD_CHOICES:
+    for method in METHODS:
         directory = report / method
         for name in (*RUN_FILES, "frames.csv"):
             assert (directory / name).is_file(), directory / name
@@ -81,10 +81,10 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         "per_session",
         "final_graph",
     }
-    assert list(document["position_rmse_m"]) == list(METHOD_CHOICES)
+    assert list(document["position_rmse_m"]) == list(METHODS)
     truth = _truth(tiny_dataset)
     sessions = [str(s) for s in truth]
-    for method in METHOD_CHOICES:
+    for method in METHODS:
         estimates = {
             s: file_interface.read_tum_trajectory_file(report / method / f"poses_s{s}.tum")
             for s in truth
@@ -112,8 +112,8 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         assert len(final["x"]) == tiny_dataset.frame_count
 
     table = (report / paths.TABLE_MD).read_text().splitlines()
-    assert len(table) == 2 + len(METHOD_CHOICES)
-    for method, line in zip(METHOD_CHOICES, table[2:], strict=True):
+    assert len(table) == 2 + len(METHODS)
+    for method, line in zip(tuple(METHODS), table[2:], strict=True):
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert float(cells[1]) == round(document["position_rmse_m"][method], 4)
         assert float(cells[2]) == round(document["orientation_rmse_deg"][method], 3)
@@ -128,7 +128,7 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
 def test_labelled_loops_and_confusion(report: Path, tiny_dataset: Dataset) -> None:
     summary = json.loads((report / paths.LOOPS_JSON).read_text())
     area = Polygon(tiny_dataset.camera.footprint()).area
-    for method in METHOD_CHOICES:
+    for method in METHODS:
         with (report / method / "loops.csv").open() as handle:
             assert tuple(handle.readline().strip().split(",")) == (*LOOP_COLUMNS, *LABEL_COLUMNS)
         loops = read_columns(report / method / "loops.csv")
@@ -189,7 +189,7 @@ def test_timing_profile(report: Path, tiny_dataset: Dataset) -> None:
 def test_report_links_every_figure(report: Path) -> None:
     text = (report / paths.REPORT_MD).read_text()
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", text)
-    assert len(links) >= 1 + 2 * len(METHOD_CHOICES)
+    assert len(links) >= 1 + 2 * len(METHODS)
     for link in links:
         assert (report / link).is_file(), link
     assert (report / paths.TABLE_MD).read_text() in text

@@ -24,6 +24,7 @@ from gtslam.features import extract_features
 from gtslam.metrics import position_rmse_m
 from gtslam.place import Vocabulary
 from gtslam.runner import RunResult, run_dataset
+from gtslam.se2 import as_array, transform_points
 from gtslam.slam import LoopRecord
 from gtslam.synthetic import PRESETS
 from gtslam.synthetic.changes import (
@@ -39,7 +40,6 @@ from gtslam.synthetic.changes import (
 from gtslam.synthetic.floor import floor_bounds, make_floor
 from gtslam.synthetic.presets import PAPER_RIG
 from gtslam.synthetic.render import Renderer
-from numpy.typing import NDArray
 
 #: Measured on seeds 0-11 of the preset (paper profile): original-single accepts false loops on
 #: 10 seeds (28 in all), KLD on 4 of them (8 in all: 5 estimates 2-6 degrees off between
@@ -96,11 +96,6 @@ def runs(printed: Dataset) -> dict[str, RunResult]:
     return {m: run_dataset(printed, Config.paper(m), vocabulary, progress=False) for m in METHODS}
 
 
-def _world(footprint: NDArray[np.float64], pose: gtsam.Pose2) -> NDArray[np.float64]:
-    c, s = math.cos(pose.theta()), math.sin(pose.theta())
-    return np.asarray(footprint @ np.array([[c, s], [-s, c]]) + [pose.x(), pose.y()])
-
-
 def _label(dataset: Dataset, result: RunResult) -> list[Labelled]:
     """Label every accepted loop closure of ``result`` by ground truth."""
     truth = {(s.session, f.index): gtsam.Pose2(*f.pose) for s in dataset.sessions for f in s}
@@ -112,7 +107,10 @@ def _label(dataset: Dataset, result: RunResult) -> list[Labelled]:
             continue
         assert loop.pose is not None
         current, candidate = poses[loop.frame], poses[loop.cand_frame]
-        overlap = overlap_area(_world(footprint, current), _world(footprint, candidate))
+        overlap = overlap_area(
+            transform_points(as_array(current), footprint),
+            transform_points(as_array(candidate), footprint),
+        )
         expected = current.between(candidate)
         estimate = gtsam.Pose2(*loop.pose)
         error = expected.between(estimate)

@@ -479,8 +479,8 @@ def test_database_ranks_true_revisits_above_other_frames() -> None:
     binomial standard errors (32 queries x 5 results) above chance, so this fails only if the
     ranking breaks.
     """
+    from gtslam.se2 import transform_polygons
     from gtslam.synthetic import PRESETS, Scene
-    from gtslam.synthetic.trajectory import footprints_in_world
 
     preset = dataclasses.replace(
         PRESETS["small"], floor_m=(3.0, 2.4), frames=(16, 16), coverage=(0.0, 0.2)
@@ -493,7 +493,7 @@ def test_database_ranks_true_revisits_above_other_frames() -> None:
             poses.append(pose)
             sessions.append(session)
     session_of = np.array(sessions)
-    polygons = footprints_in_world(scene.camera.footprint(), np.array(poses))
+    polygons = transform_polygons(scene.camera.footprint(), np.array(poses))
     overlaps = np.array([gtslam.overlap_areas(p, polygons) > 0 for p in polygons])
     other = session_of[:, None] != session_of[None, :]
 

@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 from gtslam import Config, Dataset, Slam
-from gtslam.config import METHODS, PROFILES
+from gtslam.config import PROFILES
 from gtslam.features import extract_features
+from gtslam.methods import METHODS
 from gtslam.metrics import orientation_rmse_deg, position_rmse_m
 from gtslam.place import Vocabulary
 from gtslam.runner import RunResult, run_dataset
@@ -34,7 +35,7 @@ def tiny_vocabularies(tiny_dataset: Dataset) -> dict[str, Vocabulary]:
     return {p: _vocabulary(tiny_dataset, Config.for_profile(p)) for p in PROFILES}
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", tuple(METHODS))
 @pytest.mark.parametrize("profile", PROFILES)
 def test_every_method_runs_on_tiny(
     method: str, profile: str, tiny_dataset: Dataset, tiny_vocabularies: dict[str, Vocabulary]

@@ -17,6 +17,7 @@ import shapely
 from gtslam import Dataset, ground_points
 from gtslam.cli import main
 from gtslam.commands.synth import FLOOR_CHOICES, PRESET_CHOICES
+from gtslam.se2 import transform_polygons
 from gtslam.synthetic import PRESET_NAMES, PRESETS, Scene, generate_dataset
 from gtslam.synthetic import generate as generate_module
 from gtslam.synthetic.floor import FLOOR_STYLES, Floor, floor_bounds, make_floor
@@ -24,7 +25,6 @@ from gtslam.synthetic.glare import Ceiling, CeilingMap
 from gtslam.synthetic.presets import PAPER_RIG
 from gtslam.synthetic.render import Renderer, pixel_from_world
 from gtslam.synthetic.rig import Rig
-from gtslam.synthetic.trajectory import footprints_in_world
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -220,7 +220,7 @@ def test_paper_preset_sessions_revisit_each_other() -> None:
     scene = Scene(preset, 0)
     footprint = scene.camera.footprint()
     area = gtslam.overlap_area(footprint, footprint)
-    polygons = [footprints_in_world(footprint, path) for path in scene.paths]
+    polygons = [transform_polygons(footprint, path) for path in scene.paths]
     for k in range(1, len(polygons)):
         best = np.array([gtslam.overlap_areas(p, polygons[0]).max() for p in polygons[k]])
         assert np.mean(best > 0.25 * area) > 0.9  # most frames revisit session 0's floor

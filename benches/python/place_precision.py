@@ -18,7 +18,7 @@ import gtslam
 import numpy as np
 from gtslam.features import extract_features
 from gtslam.place import PlaceDatabase, Vocabulary
-from gtslam.synthetic.trajectory import footprints_in_world
+from gtslam.se2 import transform_polygons
 from tqdm import tqdm
 
 
@@ -45,7 +45,7 @@ def main() -> None:
         database.add(f.descriptors)
 
     poses = np.array([f.pose for f in frames])
-    polygons = footprints_in_world(dataset.camera.footprint(), poses)
+    polygons = transform_polygons(dataset.camera.footprint(), poses)
     overlaps = np.array([gtslam.overlap_areas(p, polygons) > 0 for p in polygons])
     other = session[:, None] != session[None, :]
     precisions = []

@@ -52,11 +52,12 @@ from os import PathLike
 from pathlib import Path
 from typing import Any, Literal, Self, get_args
 
+from gtslam._deprecation import alias_getattr
 from gtslam.errors import ConfigError
 from gtslam.features import OrbConfig
+from gtslam.methods import METHODS, Method
 
 __all__ = [
-    "METHODS",
     "PROFILES",
     "BackendConfig",
     "Config",
@@ -69,19 +70,7 @@ __all__ = [
     "VocabularyConfig",
 ]
 
-Method = Literal[
-    "odometry",
-    "original-single",
-    "original-many",
-    "kld",
-    "kld-gray",
-    "overlap",
-    "jih",
-    "kld-overlap",
-]
 Profile = Literal["paper", "default"]
-#: The method names (method.md, method-name table).
-METHODS: tuple[str, ...] = get_args(Method)
 #: The profile names.
 PROFILES: tuple[str, ...] = get_args(Profile)
 Kernel = Literal["none", "huber", "cauchy", "geman_mcclure"]
@@ -335,7 +324,7 @@ class Config:
     from, and one dataclass per section. Build with :meth:`paper`, :meth:`default`,
     :meth:`for_profile` or :meth:`from_toml`."""
 
-    method: Method = "kld"
+    method: str = "kld"
     profile: Profile = "default"
     orb: OrbConfig = field(default_factory=OrbConfig)
     ground: GroundConfig = field(default_factory=GroundConfig)
@@ -348,24 +337,29 @@ class Config:
     vocabulary: VocabularyConfig = field(default_factory=VocabularyConfig)
 
     def __post_init__(self) -> None:
-        _choice("method", self.method, METHODS)
+        _choice("method", self.method, tuple(METHODS))
         _choice("profile", self.profile, PROFILES)
         for name, kind in _SECTIONS.items():
             if not isinstance(getattr(self, name), kind):
                 raise _fail(name, f"must be a {kind.__name__}", getattr(self, name))
 
+    @property
+    def policy(self) -> Method:
+        """The method's policy object (:data:`gtslam.methods.METHODS`)."""
+        return METHODS[self.method]
+
     @classmethod
     def default(cls, method: str = "kld") -> Config:
         """The default profile: the method with method.md §8.1's flaws fixed (module docs)."""
-        _choice("method", method, METHODS)
-        return cls(method=method)  # type: ignore[arg-type]
+        _choice("method", method, tuple(METHODS))
+        return cls(method=method)
 
     @classmethod
     def paper(cls, method: str = "kld") -> Config:
         """The paper profile: the authors' behaviour and parameters (method.md §6, §9)."""
-        _choice("method", method, METHODS)
+        _choice("method", method, tuple(METHODS))
         return cls(
-            method=method,  # type: ignore[arg-type]
+            method=method,
             profile="paper",
             ground=GroundConfig(projection="paper"),
             estimator=EstimatorConfig(loss="geman_mcclure", c=0.354, sigma_m=1.0, init="identity"),
@@ -487,3 +481,8 @@ def _toml_value(value: object) -> str:
     if isinstance(value, tuple):
         return "[" + ", ".join(_toml_value(item) for item in value) + "]"
     raise TypeError(f"cannot write {value!r} as TOML")
+
+
+__getattr__ = alias_getattr(
+    "gtslam.config", {"METHODS": ("tuple(gtslam.methods.METHODS)", lambda: tuple(METHODS))}
+)

@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.errors import ConfigError
+from gtslam.imaging import to_gray
 
 if TYPE_CHECKING:
     from gtslam.camera import Camera
@@ -172,10 +173,7 @@ def _gray(image: Any, camera: Camera) -> NDArray[np.uint8]:
             f"image is {image.shape[1]}x{image.shape[0]} pixels but the camera is calibrated "
             f"for {camera.width}x{camera.height}"
         )
-    contiguous: NDArray[np.uint8] = np.ascontiguousarray(image)
-    if contiguous.ndim == 3:
-        return np.asarray(cv2.cvtColor(contiguous, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
-    return contiguous
+    return to_gray(np.ascontiguousarray(image))
 
 
 def _read_only(array: NDArray[Any]) -> NDArray[Any]:

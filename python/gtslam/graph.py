@@ -1,4 +1,4 @@
-"""The GTSAM Pose2 pose graph behind :class:`gtslam.Slam` (method.md §6.1).
+"""The GTSAM Pose2 pose graph behind :class:`gtslam.Slam` (docs/method.md, "Pose graph").
 
 Keys are global integer frame ids (the session of each frame lives in the caller's table).
 Factors and initial guesses are queued with :meth:`PoseGraph.add_prior`,
@@ -6,7 +6,9 @@ Factors and initial guesses are queued with :meth:`PoseGraph.add_prior`,
 and :meth:`~PoseGraph.insert`; :meth:`~PoseGraph.optimize`
 hands them to the back end: an iSAM2 update (``solver="isam2"``, only the new keys' guesses),
 or a full Levenberg-Marquardt optimisation of the whole graph warm-started from the previous
-solution (``solver="batch"``, the authors' behaviour).
+solution (``solver="batch"``, the authors' behaviour). With ``log=True`` the graph also keeps
+every operation as a :class:`~gtslam.records.GraphOp` (:meth:`~PoseGraph.drain`): the factor
+log a map file stores, whose replay on a fresh graph reproduces the estimates exactly.
 """
 
 from __future__ import annotations
@@ -19,19 +21,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import BackendConfig, Kernel
+from gtslam.records import GraphOp
+from gtslam.se2 import pose2
 
 __all__ = ["PoseGraph", "anchor", "covariance_model", "pose2"]
-
-
-def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
-    """A ``gtsam.Pose2`` from ``(x, y, theta)`` [m, m, rad] or a Pose2 (finite values)."""
-    if isinstance(pose, gtsam.Pose2):
-        values = np.array([pose.x(), pose.y(), pose.theta()])
-    else:
-        values = np.asarray(pose, dtype=np.float64)
-    if values.shape != (3,) or not np.isfinite(values).all():
-        raise ValueError(f"a pose must be three finite numbers (x, y, theta), got {pose!r}")
-    return gtsam.Pose2(float(values[0]), float(values[1]), float(values[2]))
 
 
 def covariance_model(
@@ -66,18 +59,30 @@ def covariance_model(
 
 
 def anchor(
-    frozen: gtsam.Pose2, pose_b_in_a: ArrayLike | gtsam.Pose2, cov: ArrayLike
+    world_from_b: gtsam.Pose2, a_from_b: ArrayLike | gtsam.Pose2, cov: ArrayLike
 ) -> tuple[gtsam.Pose2, NDArray[np.float64]]:
-    """The prior on pose a that equals ``BetweenFactorPose2(a, b, T, cov)`` with b held at
-    ``frozen``: mean ``b T⁻¹`` and covariance ``Ad_T cov Ad_Tᵀ``.
+    """The prior on pose a that equals ``BetweenFactorPose2(a, b, T = a_from_b, cov)`` with b
+    held at its frozen ``world_from_b``: mean ``b T⁻¹`` and covariance ``Ad_T cov Ad_Tᵀ``.
 
     Exact, not linearised: with a = (b T⁻¹) Exp(δ), the between factor's error is
     Log(T⁻¹ Exp(-δ) T) = -Ad_{T⁻¹} δ, so both factors have the same whitened error for every a.
     """
-    transform = pose2(pose_b_in_a)
+    transform = pose2(a_from_b)
     adjoint = np.asarray(transform.AdjointMap(), dtype=np.float64)
     covariance = adjoint @ np.asarray(cov, dtype=np.float64) @ adjoint.T
-    return frozen.compose(transform.inverse()), (covariance + covariance.T) / 2
+    return world_from_b.compose(transform.inverse()), (covariance + covariance.T) / 2
+
+
+def _triple(pose: ArrayLike | gtsam.Pose2) -> tuple[float, float, float]:
+    """The numbers :func:`pose2` builds its Pose2 from, so that a replay builds the same."""
+    if isinstance(pose, gtsam.Pose2):
+        return (float(pose.x()), float(pose.y()), float(pose.theta()))
+    x, y, theta = np.asarray(pose, dtype=np.float64).tolist()
+    return (x, y, theta)
+
+
+def _flat(cov: ArrayLike, size: int) -> tuple[float, ...]:
+    return tuple(float(v) for v in np.asarray(cov, dtype=np.float64).reshape(size))
 
 
 class PoseGraph:
@@ -87,10 +92,13 @@ class PoseGraph:
     ----------
     backend : BackendConfig
         The solver and its parameters.
+    log : bool
+        Keep every operation for :meth:`drain` (what a map file stores).
     """
 
-    def __init__(self, backend: BackendConfig) -> None:
+    def __init__(self, backend: BackendConfig, log: bool = False) -> None:
         self._config = backend
+        self._log: list[GraphOp] | None = [] if log else None
         self._pending = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
         self._graph = gtsam.NonlinearFactorGraph()  # every factor handed to the back end
@@ -120,24 +128,33 @@ class PoseGraph:
         [rad])."""
         noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=np.float64))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
+        if self._log is not None:
+            self._log.append(GraphOp("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
 
     def add_between(
         self,
         key_a: int,
         key_b: int,
-        pose_b_in_a: ArrayLike | gtsam.Pose2,
+        a_from_b: ArrayLike | gtsam.Pose2,
         cov: ArrayLike,
         kernel: Kernel = "none",
         kernel_c: float = 1.0,
         loop: bool = False,
     ) -> None:
-        """Queue ``BetweenFactorPose2(key_a, key_b, T)``: ``T`` is the pose of frame b in frame a
-        (``pose_a.between(pose_b)``), with covariance ``cov`` in b's tangent space (x, y,
-        theta) and an optional robust kernel (see :func:`covariance_model`). ``loop`` marks a
-        loop closure, after which iSAM2 runs its extra updates."""
+        """Queue ``BetweenFactorPose2(key_a, key_b, T)``: ``T = a_from_b`` is the pose of frame b
+        in frame a (``pose_a.between(pose_b)``), with covariance ``cov`` in b's tangent space
+        (x, y, theta) and an optional robust kernel (see :func:`covariance_model`). ``loop``
+        marks a loop closure, after which iSAM2 runs its extra updates."""
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending |= loop
-        self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(pose_b_in_a), noise))
+        self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(a_from_b), noise))
+        if self._log is not None:
+            measurement = _triple(a_from_b)
+            flat = _flat(cov, 9)
+            op = GraphOp(
+                "between", int(key_a), int(key_b), measurement, flat, kernel, kernel_c, loop
+            )
+            self._log.append(op)
 
     def add_anchor(
         self,
@@ -153,15 +170,24 @@ class PoseGraph:
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending = True
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
+        if self._log is not None:
+            flat = _flat(cov, 9)
+            self._log.append(
+                GraphOp("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
+            )
 
     def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
         """Queue the initial guess of a new key."""
         if key in self:
             raise ValueError(f"key {key} already has an estimate")
         self._pending_values.insert(key, pose2(guess))
+        if self._log is not None:
+            self._log.append(GraphOp("guess", int(key), -1, _triple(guess)))
 
     def optimize(self) -> None:
         """Hand the queued factors and guesses to the back end and update the estimates."""
+        if self._log is not None:
+            self._log.append(GraphOp("update"))
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
         self._graph.push_back(self._pending)
@@ -225,6 +251,13 @@ class PoseGraph:
             return np.asarray(self._isam.marginalCovariance(key), dtype=np.float64)
         marginals = gtsam.Marginals(self._graph, self._all_estimates())
         return np.asarray(marginals.marginalCovariance(key), dtype=np.float64)
+
+    def drain(self) -> list[GraphOp]:
+        """The operations logged since the last call (empty without ``log``)."""
+        if self._log is None:
+            return []
+        ops, self._log = self._log, []
+        return ops
 
     @property
     def factor_count(self) -> int:

@@ -63,21 +63,28 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
-from typing import Any, Literal, get_args
+from typing import Any, get_args
 
-import gtsam
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from gtslam.camera import Camera
-from gtslam.config import BackendConfig, Config, Kernel
+from gtslam.config import Config, Kernel
 from gtslam.errors import GtslamError, MapError
 from gtslam.features import Features
-from gtslam.graph import PoseGraph
 from gtslam.place import BowVector, Vocabulary
-from gtslam.slam import FrameRecord, LoopRecord, OdometryStatus, Reason, StageTimes
+from gtslam.records import (
+    FrameRecord,
+    GraphOp,
+    LoopRecord,
+    OdometryStatus,
+    OpKind,
+    Reason,
+    StageTimes,
+    StoredFrame,
+)
 
-__all__ = ["FORMAT_VERSION", "GraphOp", "MapStore", "RecordingGraph", "StoredFrame"]
+__all__ = ["FORMAT_VERSION", "MapStore"]
 
 #: Version of the file layout; a map of another version is refused (version 1 came only from
 #: development builds: it lacks the frames' histograms and bag-of-words vectors).
@@ -135,140 +142,6 @@ _DECODE_ERRORS = (
     GtslamError,
 )
 _TIME_FIELDS = ("features_s", "match_s", "place_s", "estimate_s", "backend_s", "total_s")
-
-OpKind = Literal["prior", "between", "anchor", "guess", "update"]
-
-
-@dataclass(frozen=True, slots=True)
-class GraphOp:
-    """One pose-graph operation as :class:`RecordingGraph` saw it.
-
-    ``measurement`` is the pose (x, y, theta) of a prior, between factor, anchor or guess;
-    ``covariance`` the prior's sigmas (3) or the between factor's or anchor's row-major
-    covariance (9).
-    """
-
-    kind: OpKind
-    key_a: int = -1
-    key_b: int = -1
-    measurement: tuple[float, ...] = ()
-    covariance: tuple[float, ...] = ()
-    kernel: Kernel = "none"
-    kernel_c: float = 1.0
-    loop: bool = False
-
-    def apply(self, graph: PoseGraph) -> None:
-        """Perform the operation on ``graph``."""
-        if self.kind == "prior":
-            graph.add_prior(self.key_a, self.measurement, self.covariance)
-        elif self.kind == "between":
-            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
-            graph.add_between(
-                self.key_a,
-                self.key_b,
-                self.measurement,
-                cov,
-                self.kernel,
-                self.kernel_c,
-                self.loop,
-            )
-        elif self.kind == "anchor":
-            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
-            graph.add_anchor(self.key_a, self.measurement, cov, self.kernel, self.kernel_c)
-        elif self.kind == "guess":
-            graph.insert(self.key_a, self.measurement)
-        else:
-            graph.optimize()
-
-
-def _triple(pose: ArrayLike | gtsam.Pose2) -> tuple[float, float, float]:
-    """The numbers :func:`pose2` builds its Pose2 from, so that a replay builds the same."""
-    if isinstance(pose, gtsam.Pose2):
-        return (float(pose.x()), float(pose.y()), float(pose.theta()))
-    x, y, theta = np.asarray(pose, dtype=np.float64).tolist()
-    return (x, y, theta)
-
-
-class RecordingGraph(PoseGraph):
-    """A :class:`PoseGraph` that also logs every operation in :attr:`ops` (what the map store
-    writes); replaying the log on a fresh graph reproduces its estimates exactly."""
-
-    def __init__(self, backend: BackendConfig) -> None:
-        super().__init__(backend)
-        self.ops: list[GraphOp] = []
-
-    def add_prior(self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]) -> None:
-        super().add_prior(key, pose, sigmas)
-        sig = tuple(float(s) for s in np.asarray(sigmas, dtype=np.float64))
-        self.ops.append(GraphOp("prior", int(key), -1, _triple(pose), sig))
-
-    def add_between(
-        self,
-        key_a: int,
-        key_b: int,
-        pose_b_in_a: ArrayLike | gtsam.Pose2,
-        cov: ArrayLike,
-        kernel: Kernel = "none",
-        kernel_c: float = 1.0,
-        loop: bool = False,
-    ) -> None:
-        super().add_between(key_a, key_b, pose_b_in_a, cov, kernel, kernel_c, loop)
-        flat = tuple(float(v) for v in np.asarray(cov, dtype=np.float64).reshape(9))
-        measurement = _triple(pose_b_in_a)
-        op = GraphOp("between", int(key_a), int(key_b), measurement, flat, kernel, kernel_c, loop)
-        self.ops.append(op)
-
-    def add_anchor(
-        self,
-        key: int,
-        pose: ArrayLike | gtsam.Pose2,
-        cov: ArrayLike,
-        kernel: Kernel = "none",
-        kernel_c: float = 1.0,
-    ) -> None:
-        super().add_anchor(key, pose, cov, kernel, kernel_c)
-        flat = tuple(float(v) for v in np.asarray(cov, dtype=np.float64).reshape(9))
-        self.ops.append(
-            GraphOp("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
-        )
-
-    def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
-        super().insert(key, guess)
-        self.ops.append(GraphOp("guess", int(key), -1, _triple(guess)))
-
-    def optimize(self) -> None:
-        super().optimize()
-        self.ops.append(GraphOp("update"))
-
-    def drain(self) -> list[GraphOp]:
-        """The operations logged since the last call."""
-        ops, self.ops = self.ops, []
-        return ops
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class StoredFrame:
-    """Everything one frame added to a map (what :meth:`MapStore.add_frame` writes).
-
-    ``pose`` is the frame's estimate right after its insertion, ``last_transform`` its
-    session's odometry state, ``baseline`` the KLD baseline's counts after the frame when the
-    frame joined the baseline (written only; :attr:`MapStore.baseline` holds the latest as
-    ``(session, counts)`` after :meth:`MapStore.history`), ``gray`` the PNG gray image for
-    ``jih``, ``histogram`` the frame's own ``(C, 256)`` counts (KLD methods) and ``bow`` its
-    bag-of-words vector (``None`` when it had none at insertion and none was stored when its
-    session ended; a replay then transforms its descriptors).
-    """
-
-    record: FrameRecord
-    features: Features
-    pose: tuple[float, float, float]
-    last_transform: tuple[float, float, float]
-    loops: tuple[LoopRecord, ...]
-    ops: tuple[GraphOp, ...]
-    gray: bytes | None = None
-    baseline: NDArray[np.uint64] | None = None
-    histogram: NDArray[np.uint64] | None = None
-    bow: BowVector | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -157,7 +157,7 @@ def dataset_vocabulary(
 
     from gtslam.features import extract_features
 
-    if config.method == "odometry":
+    if not config.policy.closes_loops:
         return None
     if path is not None:
         return Vocabulary.load(path)

@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import logging
 
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, positive
+from gtslam.commands.run import PROFILE_CHOICES, positive
 from gtslam.commands.synth import PRESET_CHOICES
+from gtslam.methods import METHODS
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +34,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="frames of the profile comparison, in 5 sessions (0: skip; default 1200)",
     )
     parser.add_argument("--preset", choices=PRESET_CHOICES, default="paper", help="floor, camera")
-    parser.add_argument("--method", choices=METHOD_CHOICES, default="kld", help="long-run method")
+    parser.add_argument("--method", choices=tuple(METHODS), default="kld", help="long-run method")
     parser.add_argument("--profile", choices=PROFILE_CHOICES, default="default", help="its profile")
     parser.add_argument(
         "--final-coverage", type=float, default=0.4, help="tape cover in the last session (0.4)"

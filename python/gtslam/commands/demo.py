@@ -38,8 +38,8 @@ def run(args: argparse.Namespace) -> int:
     from time import perf_counter
 
     from gtslam.commands.evaluate import options_from
-    from gtslam.commands.run import METHOD_CHOICES
     from gtslam.evaluation.pipeline import evaluate
+    from gtslam.methods import METHODS
     from gtslam.synthetic import generate_dataset
 
     start = perf_counter()
@@ -49,6 +49,6 @@ def run(args: argparse.Namespace) -> int:
         log.info("using the dataset in %s", data)
     else:
         generate_dataset(data, "small", seed=args.seed, progress=not args.no_progress)
-    report = evaluate(data, root / "report", options_from(args, METHOD_CHOICES))
+    report = evaluate(data, root / "report", options_from(args, tuple(METHODS)))
     log.info("demo finished in %.0f s: open %s", perf_counter() - start, report)
     return 0

@@ -13,10 +13,11 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, positive
+from gtslam.commands.run import PROFILE_CHOICES, positive
+from gtslam.methods import METHODS
 
 if TYPE_CHECKING:
-    from gtslam.evaluation.pipeline import EvaluationOptions
+    from gtslam.evaluation.options import EvaluationOptions
 
 log = logging.getLogger(__name__)
 
@@ -24,15 +25,15 @@ log = logging.getLogger(__name__)
 def method_list(text: str) -> tuple[str, ...]:
     """``all`` or comma-separated method names (argparse type)."""
     if text == "all":
-        return METHOD_CHOICES
+        return tuple(METHODS)
     if text == "none":
         return ()
     methods = tuple(dict.fromkeys(m.strip() for m in text.split(",") if m.strip()))
-    unknown = [m for m in methods if m not in METHOD_CHOICES]
+    unknown = [m for m in methods if m not in METHODS]
     if unknown or not methods:
         raise argparse.ArgumentTypeError(
             f"unknown method(s) {', '.join(unknown) or text!r}; choose all or from "
-            f"{', '.join(METHOD_CHOICES)}"
+            f"{', '.join(METHODS)}"
         )
     return methods
 
@@ -92,7 +93,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument(
         "--methods",
         type=method_list,
-        default=METHOD_CHOICES,
+        default=tuple(METHODS),
         metavar="M",
         help="all (default) or a comma-separated list of methods",
     )
@@ -109,7 +110,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> EvaluationOptions:
     """The evaluation options of parsed arguments."""
-    from gtslam.evaluation.pipeline import EvaluationOptions
+    from gtslam.evaluation.options import EvaluationOptions
 
     profile = getattr(args, "profile", "default")
     return EvaluationOptions(

@@ -18,6 +18,8 @@ import argparse
 import logging
 from typing import TYPE_CHECKING
 
+from gtslam.methods import METHODS
+
 if TYPE_CHECKING:
     from gtslam.config import Config
     from gtslam.dataset import Dataset
@@ -25,18 +27,8 @@ if TYPE_CHECKING:
 
 log = logging.getLogger(__name__)
 
-#: :data:`gtslam.config.METHODS` and the profiles, listed here so that building the parser
-#: imports nothing heavy (a test checks that they agree).
-METHOD_CHOICES = (
-    "odometry",
-    "original-single",
-    "original-many",
-    "kld",
-    "kld-gray",
-    "overlap",
-    "jih",
-    "kld-overlap",
-)
+#: :data:`gtslam.config.PROFILES`, listed here so that building the parser imports nothing
+#: heavy (a test checks that they agree); the methods come from :data:`gtslam.methods.METHODS`.
 PROFILE_CHOICES = ("default", "paper")
 
 
@@ -52,7 +44,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         ),
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
-    parser.add_argument("--method", choices=METHOD_CHOICES, help="the method (or from --config)")
+    parser.add_argument("--method", choices=tuple(METHODS), help="the method (or from --config)")
     parser.add_argument(
         "--profile", choices=PROFILE_CHOICES, help="parameter profile (default: default)"
     )

@@ -24,11 +24,9 @@ from gtslam.evaluation.loops import (
 from gtslam.evaluation.names import label
 from gtslam.evaluation.rundata import RunData
 from gtslam.evaluation.wear import image_centres, wear_grid
+from gtslam.methods import METHODS
 
-__all__ = ["KLD_METHODS", "analyse_loops", "analyse_wear", "draw_maps"]
-
-#: Methods that scale loop covariances by the KLD score (and record it per frame).
-KLD_METHODS = ("kld", "kld-gray", "kld-overlap")
+__all__ = ["analyse_loops", "analyse_wear", "draw_maps"]
 
 Poses = Mapping[int, NDArray[np.float64]]
 
@@ -65,7 +63,8 @@ def analyse_loops(run: RunData, truth: Poses, camera: Camera, out: Path) -> dict
         "session_matrix": _matrix(matrix),
         "accepted_true_median_err_m": float(np.median(good)) if good.size else None,
     }
-    if run.method == "odometry":
+    policy = METHODS[run.method]
+    if not policy.closes_loops:
         return summary
     plots.session_matrix_figure(
         matrix,
@@ -73,7 +72,7 @@ def analyse_loops(run: RunData, truth: Poses, camera: Camera, out: Path) -> dict
         f"{label(run.name)}: accepted loops",
         out / paths.session_loops_png(run.name),
     )
-    if run.method in KLD_METHODS:
+    if policy.signal.scores_frames:
         gate = run.config.loop.max_log10_lambda
         pair = authors_confusion(labelled, gate)
         summary["authors"] = {key: _matrix(value) for key, value in pair.items()}

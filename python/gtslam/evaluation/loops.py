@@ -16,10 +16,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam._deprecation import alias_getattr
 from gtslam.camera import Camera
 from gtslam.evaluation.rundata import Columns
 from gtslam.geometry import overlap_area
 from gtslam.runner import LOOP_COLUMNS, write_csv
+from gtslam.se2 import between, transform_points
 
 __all__ = [
     "LABEL_COLUMNS",
@@ -27,9 +29,7 @@ __all__ = [
     "confusion_matrix",
     "kept_and_removed_errors",
     "label_loops",
-    "relative_pose",
     "session_matrix",
-    "world_footprint",
     "write_labelled_loops",
 ]
 
@@ -37,21 +37,6 @@ __all__ = [
 LABEL_COLUMNS = ("true_overlap_m2", "true_loop", "err_m", "err_deg")
 
 Poses = Mapping[int, NDArray[np.float64]]
-
-
-def world_footprint(footprint: NDArray[np.float64], pose: Sequence[float]) -> NDArray[np.float64]:
-    """A robot-frame ``(M, 2)`` polygon moved to the world by the robot pose (x, y, theta)."""
-    x, y, theta = pose
-    c, s = math.cos(theta), math.sin(theta)
-    return np.asarray(footprint @ np.array([[c, s], [-s, c]]) + [x, y], dtype=np.float64)
-
-
-def relative_pose(a: Sequence[float], b: Sequence[float]) -> NDArray[np.float64]:
-    """Pose of ``b`` in the frame of ``a`` (``a⁻¹ ∘ b``), theta wrapped to (-pi, pi]."""
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dtheta = math.atan2(math.sin(b[2] - a[2]), math.cos(b[2] - a[2]))
-    return np.array([c * dx + s * dy, -s * dx + c * dy, dtheta])
 
 
 def label_loops(loops: Columns, truth: Poses, camera: Camera) -> Columns:
@@ -67,11 +52,11 @@ def label_loops(loops: Columns, truth: Poses, camera: Camera) -> Columns:
         current = truth[int(loops["session"][row])][int(loops["frame"][row])]
         candidate = truth[int(loops["cand_session"][row])][int(loops["cand_frame"][row])]
         overlap[row] = overlap_area(
-            world_footprint(footprint, current), world_footprint(footprint, candidate)
+            transform_points(current, footprint), transform_points(candidate, footprint)
         )
         estimate = np.array([loops[k][row] for k in ("x", "y", "theta")])
         if np.isfinite(estimate).all():
-            true = relative_pose(current, candidate)
+            true = between(current, candidate)
             err_m[row] = math.hypot(*(estimate[:2] - true[:2]))
             delta = estimate[2] - true[2]
             err_deg[row] = abs(math.degrees(math.atan2(math.sin(delta), math.cos(delta))))
@@ -150,3 +135,15 @@ def session_matrix(labelled: Columns, sessions: Sequence[int]) -> NDArray[np.int
     ):
         matrix[position[int(current)], position[int(candidate)]] += 1
     return matrix
+
+
+__getattr__ = alias_getattr(
+    "gtslam.evaluation.loops",
+    {
+        "relative_pose": ("gtslam.se2.between", lambda: between),
+        "world_footprint": (
+            "gtslam.se2.transform_points (arguments swapped)",
+            lambda: lambda footprint, pose: transform_points(pose, footprint),
+        ),
+    },
+)

@@ -1,27 +1,11 @@
-"""Result names (``method`` or ``method@profile``) and their plot and table labels."""
+"""Result names (``method`` or ``method@profile``) and their plot and table labels (from
+:data:`gtslam.methods.METHODS`)."""
 
 from __future__ import annotations
 
-__all__ = ["PLOT_LABELS", "TABLE_LABELS", "label", "result_name", "split_name"]
+from gtslam.methods import METHODS
 
-#: Plot labels of the methods (the authors' ``params.yaml`` labels; method.md §9).
-PLOT_LABELS = {
-    "odometry": "Odometry",
-    "original-single": "Original (Single)",
-    "original-many": "Original (Many)",
-    "kld": "KLD",
-    "kld-gray": "KLD (Gray)",
-    "overlap": "Overlap",
-    "jih": "JIH",
-    "kld-overlap": "KLD + Overlap",
-}
-#: Row labels of the accuracy table (the paper's Table I; method.md, method-name table).
-TABLE_LABELS = {
-    **PLOT_LABELS,
-    "kld-gray": "KLD (Grayscale)",
-    "overlap": "Visual Overlap",
-    "jih": "Joint Intensity Histogram",
-}
+__all__ = ["label", "result_name", "split_name"]
 
 
 def result_name(method: str, profile: str, both: bool) -> str:
@@ -38,5 +22,6 @@ def split_name(name: str) -> tuple[str, str | None]:
 def label(name: str, table: bool = False) -> str:
     """The label of a result: the method's label, plus the profile when the name has one."""
     method, profile = split_name(name)
-    text = (TABLE_LABELS if table else PLOT_LABELS)[method]
+    entry = METHODS[method]
+    text = entry.table_label if table else entry.label
     return text if profile is None else f"{text} [{profile}]"

@@ -5,23 +5,24 @@ from __future__ import annotations
 import json
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.config import METHODS, PROFILES, Config
+from gtslam.config import Config
 from gtslam.dataset import Dataset
 from gtslam.evaluation import paths, plots
 from gtslam.evaluation.accuracy import markdown_table, metrics
-from gtslam.evaluation.analysis import KLD_METHODS, analyse_loops, analyse_wear, draw_maps
+from gtslam.evaluation.analysis import analyse_loops, analyse_wear, draw_maps
 from gtslam.evaluation.names import label, result_name
+from gtslam.evaluation.options import EvaluationOptions
 from gtslam.evaluation.report import write_report
 from gtslam.evaluation.rundata import RunData, ground_truth
 from gtslam.evaluation.runs import prepare_vocabularies, run_all
 from gtslam.evaluation.timing import TIMING_COLUMNS, time_per_frame
+from gtslam.methods import METHODS
 from gtslam.place import Vocabulary
 from gtslam.runner import write_csv
 
@@ -31,33 +32,6 @@ log = logging.getLogger(__name__)
 
 #: The back ends the timing profile compares.
 BACKENDS = ("isam2", "batch")
-
-
-@dataclass(frozen=True, slots=True)
-class EvaluationOptions:
-    """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, ``jobs`` worker processes,
-    the timing profile of ``timing_methods`` (``None``: every evaluated method; empty: none)
-    with ``timing_repeats`` instances per data point, and the wear-map cell size [m]."""
-
-    methods: tuple[str, ...] = METHODS
-    profiles: tuple[str, ...] = ("default",)
-    jobs: int = 1
-    timing_repeats: int = 1
-    timing_methods: tuple[str, ...] | None = None
-    wear_cell_m: float = 0.25
-    progress: bool = True
-
-    def __post_init__(self) -> None:
-        unknown = [m for m in (*self.methods, *(self.timing_methods or ())) if m not in METHODS]
-        if unknown or not self.methods:
-            raise ValueError(f"methods must be among {', '.join(METHODS)}, got {unknown}")
-        if not self.profiles or any(p not in PROFILES for p in self.profiles):
-            raise ValueError(f"profiles must be among {', '.join(PROFILES)}: {self.profiles}")
-        if not self.wear_cell_m > 0:
-            raise ValueError(f"wear_cell_m must be positive, got {self.wear_cell_m!r}")
-        for name, value in (("jobs", self.jobs), ("timing_repeats", self.timing_repeats)):
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
 def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptions) -> Path:
@@ -90,10 +64,12 @@ def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptio
     for run in tqdm(runs, desc="figures", unit="run", disable=not options.progress):
         draw_maps(run, truth, out)
         loops[run.name] = analyse_loops(run, truth, dataset.camera, out)
-        if run.method in KLD_METHODS and len(truth) > 1:
+        if METHODS[run.method].signal.scores_frames and len(truth) > 1:
             wear[run.name] = analyse_wear(run, truth, dataset.camera, out, options.wear_cell_m)
     closing = {
-        label(r.name): np.array(loops[r.name]["confusion"]) for r in runs if r.method != "odometry"
+        label(r.name): np.array(loops[r.name]["confusion"])
+        for r in runs
+        if METHODS[r.method].closes_loops
     }
     if closing:
         plots.confusion_figure(

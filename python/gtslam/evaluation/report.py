@@ -13,9 +13,10 @@ from gtslam.dataset import Dataset
 from gtslam.evaluation import paths
 from gtslam.evaluation.names import label
 from gtslam.evaluation.rundata import RunData
+from gtslam.methods import METHODS
 
 if TYPE_CHECKING:
-    from gtslam.evaluation.pipeline import EvaluationOptions
+    from gtslam.evaluation.options import EvaluationOptions
 
 __all__ = ["write_report"]
 
@@ -102,10 +103,10 @@ def write_report(
         *_loop_rows(runs, loops),
         "",
     ]
-    if any(r.method != "odometry" for r in runs):
+    if any(METHODS[r.method].closes_loops for r in runs):
         lines.append(_figure("confusion matrix of every method", paths.CONFUSION_PNG))
     for run in runs:
-        if run.method == "odometry":
+        if not METHODS[run.method].closes_loops:
             continue
         lines.append(
             _figure(f"{label(run.name)}: session matrix", paths.session_loops_png(run.name))

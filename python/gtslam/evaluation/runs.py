@@ -27,7 +27,7 @@ def prepare_vocabularies(
     files: dict[str, Path | None] = {}
     trained: dict[tuple[object, object], Path] = {}
     for name, config in configs.items():
-        if config.method == "odometry":
+        if not config.policy.closes_loops:
             files[name] = None
         elif dataset.vocabulary_path is not None:
             files[name] = dataset.vocabulary_path

@@ -18,6 +18,7 @@ from numpy.typing import NDArray
 
 from gtslam.camera import Camera
 from gtslam.runner import write_csv
+from gtslam.se2 import transform_polygons
 
 __all__ = ["GRID_COLUMNS", "WearGrid", "image_centres", "wear_grid"]
 
@@ -27,15 +28,8 @@ GRID_COLUMNS = ("x_min_m", "y_min_m", "x_max_m", "y_max_m", "frames", "mean_kld"
 
 def image_centres(poses: NDArray[np.float64], camera: Camera) -> NDArray[np.float64]:
     """World ``(N, 2)`` floor points seen at the image centre from robot poses ``(N, 3)``."""
-    centre = camera.ground_points(np.array([[camera.width / 2, camera.height / 2]]))[0]
-    poses = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    return np.column_stack(
-        [
-            poses[:, 0] + c * centre[0] - s * centre[1],
-            poses[:, 1] + s * centre[0] + c * centre[1],
-        ]
-    )
+    centre = camera.ground_points(np.array([[camera.width / 2, camera.height / 2]]))
+    return transform_polygons(centre, poses)[:, 0]
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.camera import R_CO, Camera
+from gtslam.se2 import to_matrix4
 from gtslam.synthetic.floor import Floor
 from gtslam.synthetic.glare import CeilingMap
 
@@ -33,13 +34,6 @@ _UNIT_NORMAL = (_QUANTILES / _QUANTILES.std()).astype(np.float32)
 SAMPLES_PER_TEXEL = 1.5
 
 
-def world_from_robot(pose: tuple[float, float, float]) -> NDArray[np.float64]:
-    """4x4 pose of the robot frame in the world for a planar pose ``(x, y, theta)``."""
-    x, y, theta = pose
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s, 0.0, x], [s, c, 0.0, y], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
-
-
 def pixel_from_world(
     camera: Camera, pose: tuple[float, float, float], plane_z_m: float = 0.0
 ) -> NDArray[np.float64]:
@@ -49,7 +43,7 @@ def pixel_from_world(
     ``pose`` is the robot's ``(x, y, theta)`` in the world. Pixel coordinates follow OpenCV:
     integer values are pixel centres.
     """
-    world_from_camera = world_from_robot(pose) @ camera.T_RC
+    world_from_camera = to_matrix4(pose) @ camera.T_RC
     rotation = world_from_camera[:3, :3] @ R_CO  # optical frame in the world
     optical_from_world = np.hstack([rotation.T, -rotation.T @ world_from_camera[:3, 3:]])
     projection = camera.K @ optical_from_world

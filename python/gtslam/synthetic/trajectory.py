@@ -17,8 +17,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam._deprecation import alias_getattr
 from gtslam.camera import Camera
 from gtslam.geometry import overlap_areas
+from gtslam.se2 import transform_polygons
 
 #: Spacing of the dense route samples [m].
 SAMPLE_M = 0.005
@@ -75,16 +77,6 @@ def plan_sessions(
     return paths
 
 
-def footprints_in_world(
-    footprint: NDArray[np.float64], poses: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """``(N, 4, 2)`` world polygons of a robot-frame ``footprint`` at each of ``poses``."""
-    c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
-    x = c[:, None] * footprint[None, :, 0] - s[:, None] * footprint[None, :, 1] + poses[:, :1]
-    y = s[:, None] * footprint[None, :, 0] + c[:, None] * footprint[None, :, 1] + poses[:, 1:2]
-    return np.stack([x, y], axis=-1)
-
-
 def _dense_route(
     waypoints: NDArray[np.float64], style: PathStyle, rng: np.random.Generator
 ) -> NDArray[np.float64]:
@@ -123,8 +115,8 @@ def _walk(
         if len(ahead) == 0:
             raise RuntimeError("the route is too short for the requested frame count")
         ahead[:, 2] = pose[2] + np.clip(ahead[:, 2] - pose[2], -max_turn, max_turn)
-        current = footprints_in_world(footprint, pose[None])[0]
-        overlap = overlap_areas(current, footprints_in_world(footprint, ahead)) / area
+        current = transform_polygons(footprint, pose[None])[0]
+        overlap = overlap_areas(current, transform_polygons(footprint, ahead)) / area
         below = np.flatnonzero(overlap <= rng.uniform(*style.overlap))
         step = int(below[0]) if len(below) else len(ahead) - 1
         index, pose = index + step + 1, ahead[step]
@@ -270,3 +262,9 @@ def _polygon_area(polygon: NDArray[np.float64]) -> float:
     """Area of a simple polygon (shoelace formula)."""
     x, y = polygon[:, 0], polygon[:, 1]
     return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+__getattr__ = alias_getattr(
+    "gtslam.synthetic.trajectory",
+    {"footprints_in_world": ("gtslam.se2.transform_polygons", lambda: transform_polygons)},
+)

@@ -1,0 +1,59 @@
+"""Pipelined insertion (:meth:`gtslam.Slam.insert_frames`): one worker thread loads the next
+frame and observes it (ORB, which releases the GIL) while the current one is inserted."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import TYPE_CHECKING, TypeAlias
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from gtslam.records import FrameInput, Observation
+
+if TYPE_CHECKING:
+    import gtsam
+
+__all__ = ["insert_with_lookahead"]
+
+#: Marks the end of the input.
+_END = object()
+
+Observe: TypeAlias = "Callable[[NDArray[np.uint8]], Observation]"
+Insert: TypeAlias = (
+    "Callable[[Observation, ArrayLike | gtsam.Pose2 | None, tuple[int, int] | None], int]"
+)
+
+
+def insert_with_lookahead(
+    observe: Observe, insert: Insert, frames: Iterable[FrameInput]
+) -> Iterator[int]:
+    """Yield ``insert(observation, prior, source)`` for each of ``frames`` in order, with the
+    next frame's ``observe`` running on a worker thread meanwhile. ``frames`` is read one
+    frame ahead of the insertions (nothing runs before the first ``next``); when the next item
+    is unusable or the input raises, the current frame is still inserted before the error."""
+    with ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
+        items = iter(frames)
+        ahead = _submit(worker, observe, next(items, _END))
+        while ahead is not None:
+            item, observed = ahead
+            observation = observed.result()
+            try:
+                ahead = _submit(worker, observe, next(items, _END))
+            except Exception:
+                yield insert(observation, item.prior, item.source)
+                raise
+            yield insert(observation, item.prior, item.source)
+
+
+def _submit(
+    worker: ThreadPoolExecutor, observe: Observe, item: object
+) -> tuple[FrameInput, Future[Observation]] | None:
+    """Start observing ``item`` on ``worker`` (``None`` at the end of the input)."""
+    if item is _END:
+        return None
+    if not isinstance(item, FrameInput):
+        raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {type(item).__name__}")
+    image = item.image
+    return item, worker.submit(lambda: observe(image() if callable(image) else image))
