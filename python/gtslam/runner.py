@@ -22,9 +22,11 @@ from numpy.typing import NDArray
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
-from gtslam.errors import DatasetError, MapError
+from gtslam.driver import dataset_sources, drive
+from gtslam.errors import DatasetError
 from gtslam.place import Vocabulary
-from gtslam.slam import FrameInput, FrameRecord, LoopRecord, Slam
+from gtslam.records import FrameRecord, LoopRecord
+from gtslam.slam import Slam
 
 __all__ = ["RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
 
@@ -100,8 +102,6 @@ def run_dataset(
         The map file cannot be used (see :meth:`Slam.open`), or a chosen session is already
         complete in it.
     """
-    from tqdm import tqdm
-
     chosen = _chosen_sessions(dataset, sessions)
     if map_path is None:
         slam = Slam(config, dataset.camera, vocabulary)
@@ -110,26 +110,7 @@ def run_dataset(
     else:
         slam = Slam.create(map_path, config, dataset.camera, vocabulary, commit_every=commit_every)
     with slam:
-        snapshots = slam.restored_snapshots
-        stored = {key: len(value) for key, value in slam.poses().items()}
-        last = next(reversed(stored), None)
-        for session in chosen:
-            if session.session in stored and session.session != last:
-                raise MapError(f"session {session.session} is already in map {map_path}")
-        total = sum(len(s) - stored.get(s.session, 0) for s in chosen)
-        with tqdm(total=total, desc=config.method, unit="frame", disable=not progress) as bar:
-            for session in chosen:
-                start = stored.get(session.session, 0)
-                if session.session not in stored:
-                    slam.new_session(session.session)
-                todo = ((p, session[p]) for p in range(start, len(session)))
-                inputs = (
-                    FrameInput(f.image, f.pose if p == 0 else None, (session.session, f.index))
-                    for p, f in todo
-                )
-                for _ in slam.insert_frames(inputs):
-                    bar.update()
-                snapshots[session.session] = slam.poses()[session.session]
+        snapshots = drive(slam, dataset_sources(chosen), progress=progress, label=config.method)
         frames = slam.frames()
         frame_index = [r.source or (r.session, r.index) for r in frames]
         return RunResult(config, snapshots, slam.poses(), slam.loop_closures(), frames, frame_index)

@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset
+from gtslam.driver import dataset_sources, first_frame_priors
 from gtslam.place import Vocabulary
 from gtslam.slam import Slam
 
@@ -44,12 +45,12 @@ def time_per_frame(
     instances = [Slam(config, dataset.camera, vocabulary) for _ in range(repeats)]
     seconds: list[float] = []
     with tqdm(total=dataset.frame_count, desc=desc, unit="frame", disable=not progress) as bar:
-        for session in dataset.sessions:
+        for source in dataset_sources(dataset.sessions):
             for slam in instances:
-                slam.new_session(session.session)
-            for position, frame in enumerate(session):
-                image = frame.image()
-                prior = frame.pose if position == 0 else None
+                slam.new_session(source.session)
+            for position, frame in enumerate(source.frames()):
+                image = frame.load()
+                prior = first_frame_priors(position, frame)
                 start = perf_counter()
                 for slam in instances:
                     slam.insert_frame(image, prior)

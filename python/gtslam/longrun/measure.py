@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import resource
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.config import Config
+from gtslam.driver import SourceFrame, first_frame_priors
 from gtslam.features import extract_features
 from gtslam.longrun.scenario import LongRunScenario
 from gtslam.place import Vocabulary
@@ -150,6 +151,12 @@ def _sample(
     )
 
 
+def scene_frames(scene: Scene, session: int) -> Iterator[SourceFrame]:
+    """``session`` of ``scene`` as a frame source, rendered one frame at a time."""
+    for position, (image, pose) in enumerate(scene.frames(session)):
+        yield SourceFrame(image, pose, None, (session, position))
+
+
 def _bare_orb_s(orb: Any, image: NDArray[np.uint8]) -> float:
     tick = perf_counter()
     orb.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None)
@@ -178,12 +185,14 @@ def _feed(
         for slam in slams:
             slam.new_session(session)
         poses = []
-        for position, (image, pose) in enumerate(scene.frames(session)):
-            poses.append(pose)
+        for position, source in enumerate(scene_frames(scene, session)):
+            image = source.load()
+            poses.append(source.truth)
             orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
+            prior = first_frame_priors(position, source)
             for slam, run in zip(slams, runs, strict=True):
                 tick = perf_counter()
-                frame_id = slam.insert_frame(image, prior=pose if position == 0 else None)
+                frame_id = slam.insert_frame(image, prior=prior)
                 run.samples.append(
                     _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)
                 )
@@ -214,20 +223,24 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
     with ThreadPoolExecutor(1, thread_name_prefix="bench-observe") as worker:
         for session in range(len(scene.preset.frames)):
             slam.new_session(session)
-            rendered = enumerate(scene.frames(session))
+            rendered = enumerate(scene_frames(scene, session))
             current = next(rendered, None)
             observation: Observation | None = None
             poses = []
             while current is not None:
-                position, (image, pose) = current
-                poses.append(pose)
+                position, source = current
+                image = source.load()
+                poses.append(source.truth)
                 orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
                 following = next(rendered, None)
                 tick = perf_counter()
                 if observation is None:
                     observation = slam.observe(image)
-                ahead = None if following is None else worker.submit(slam.observe, following[1][0])
-                frame_id = slam.insert_frame(observation, prior=pose if position == 0 else None)
+                ahead = (
+                    None if following is None else worker.submit(slam.observe, following[1].load())
+                )
+                prior = first_frame_priors(position, source)
+                frame_id = slam.insert_frame(observation, prior=prior)
                 observation = None if ahead is None else ahead.result()
                 run.samples.append(
                     _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)

@@ -1,0 +1,140 @@
+"""The session driver: feeds sessions of frames to a :class:`gtslam.Slam` with their priors,
+a progress bar and each session's snapshot when it ends (the paper's metric). ``gtslam run``
+and ``gtslam evaluate`` use :func:`drive`; ``gtslam bench`` uses the frame sources and the
+prior policy with its own timing windows.
+
+A source of frames is any :class:`SessionSource`: a dataset session (:func:`dataset_sources`),
+and later a video, an image folder or a bag. Each :class:`SourceFrame` carries its image (or a
+function that loads it), the ground-truth pose when known, a timestamp and the source's ids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.dataset import Session
+from gtslam.errors import MapError
+from gtslam.records import FrameInput
+from gtslam.slam import Slam
+
+__all__ = [
+    "DatasetSource",
+    "PriorPolicy",
+    "SessionSource",
+    "SourceFrame",
+    "dataset_sources",
+    "drive",
+    "first_frame_priors",
+]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SourceFrame:
+    """One frame of a source: the BGR image or a function returning it, the robot's
+    ground-truth ``world_from_robot`` pose (x, y, theta) [m, rad] when known, the capture time
+    [ns] when known, and the source's ``(session, frame index)`` ids."""
+
+    image: NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
+    truth: tuple[float, float, float] | None
+    timestamp_ns: int | None
+    source: tuple[int, int]
+
+    def load(self) -> NDArray[np.uint8]:
+        """The image (loaded now if the source holds a loader)."""
+        return self.image() if callable(self.image) else self.image
+
+
+class SessionSource(Protocol):
+    """One session's frames, in order."""
+
+    @property
+    def session(self) -> int:
+        """The session's id."""
+        ...
+
+    def __len__(self) -> int: ...
+
+    def frames(self, start: int = 0) -> Iterator[SourceFrame]:
+        """The frames from position ``start`` on."""
+        ...
+
+
+@dataclass(frozen=True, slots=True)
+class DatasetSource:
+    """A session of a dataset in the authors' layout (ground truth known, no timestamps)."""
+
+    data: Session
+
+    @property
+    def session(self) -> int:
+        return self.data.session
+
+    def __len__(self) -> int:
+        return len(self.data)
+
+    def frames(self, start: int = 0) -> Iterator[SourceFrame]:
+        for position in range(start, len(self.data)):
+            frame = self.data[position]
+            yield SourceFrame(frame.image, frame.pose, None, (self.data.session, frame.index))
+
+
+def dataset_sources(sessions: Sequence[Session]) -> list[DatasetSource]:
+    """The dataset sessions as frame sources."""
+    return [DatasetSource(session) for session in sessions]
+
+
+#: Which prior a frame gets, from its position in its session and the frame.
+PriorPolicy = Callable[[int, SourceFrame], "tuple[float, float, float] | None"]
+
+
+def first_frame_priors(position: int, frame: SourceFrame) -> tuple[float, float, float] | None:
+    """The paper's protocol: the ground truth of each session's first frame, nothing else."""
+    return frame.truth if position == 0 else None
+
+
+def drive(
+    slam: Slam,
+    sources: Sequence[SessionSource],
+    priors: PriorPolicy = first_frame_priors,
+    progress: bool = True,
+    label: str = "frames",
+) -> dict[int, NDArray[np.float64]]:
+    """Feed ``sources`` to ``slam`` in order and return every session's snapshot.
+
+    A map reopened from a file continues: a session it holds completely is refused, and its
+    last session, when fed again, resumes from its first unstored frame (after a crash); the
+    returned snapshots then cover every session the map holds. Frames are inserted with
+    :meth:`Slam.insert_frames` (the next one observed on a worker thread).
+
+    Raises
+    ------
+    MapError
+        A source names a session the map already holds completely.
+    """
+    from tqdm import tqdm
+
+    snapshots = slam.restored_snapshots
+    stored = {key: len(value) for key, value in slam.poses().items()}
+    last = next(reversed(stored), None)
+    for source in sources:
+        if source.session in stored and source.session != last:
+            raise MapError(f"session {source.session} is already in the map")
+    total = sum(len(s) - stored.get(s.session, 0) for s in sources)
+    with tqdm(total=total, desc=label, unit="frame", disable=not progress) as bar:
+        for source in sources:
+            start = stored.get(source.session, 0)
+            if source.session not in stored:
+                slam.new_session(source.session)
+            inputs = (
+                FrameInput(frame.image, priors(position, frame), frame.source)
+                for position, frame in enumerate(source.frames(start), start)
+            )
+            for _ in slam.insert_frames(inputs):
+                bar.update()
+            snapshots[source.session] = slam.poses()[source.session]
+    return snapshots
