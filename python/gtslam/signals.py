@@ -14,17 +14,34 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.texture import HistogramAccumulator, histogram_counts, jih_score, kld_score_counts
 
-if TYPE_CHECKING:
-    from gtslam.config import TextureConfig
+__all__ = [
+    "JihSignal",
+    "KldSignal",
+    "NoSignal",
+    "SignalData",
+    "SignalTracker",
+    "TextureSettings",
+    "TextureSignal",
+]
 
-__all__ = ["JihSignal", "KldSignal", "NoSignal", "SignalData", "SignalTracker", "TextureSignal"]
+
+class TextureSettings(Protocol):
+    """The settings the signals read (:class:`gtslam.config.TextureConfig`)."""
+
+    @property
+    def kld_eps(self) -> float: ...
+    @property
+    def kld_skip_empty(self) -> bool: ...
+    @property
+    def jih_bins(self) -> int: ...
+
 
 #: What a signal keeps of one image: the intensity counts (KLD) and the PNG gray image (JIH).
 SignalData = tuple[NDArray[np.uint64] | None, bytes | None]
@@ -72,7 +89,7 @@ class TextureSignal(Protocol):
         """What the signal keeps of one image."""
         ...
 
-    def tracker(self, texture: TextureConfig) -> SignalTracker:
+    def tracker(self, texture: TextureSettings) -> SignalTracker:
         """Fresh per-map state."""
         ...
 
@@ -110,7 +127,7 @@ class NoSignal:
     def observe(self, image: NDArray[np.uint8]) -> SignalData:
         return None, None
 
-    def tracker(self, texture: TextureConfig) -> SignalTracker:
+    def tracker(self, texture: TextureSettings) -> SignalTracker:
         return _NoTracker()
 
 
@@ -118,7 +135,7 @@ class _KldTracker(_NoTracker):
     """The pooled baseline of the first session a frame arrived in, and each frame's KLD
     against it (0 inside the baseline session)."""
 
-    def __init__(self, texture: TextureConfig) -> None:
+    def __init__(self, texture: TextureSettings) -> None:
         self._texture = texture
         self._baseline = HistogramAccumulator()
         self._baseline_session: int | None = None
@@ -180,14 +197,14 @@ class KldSignal:
             image = to_gray(image)
         return histogram_counts(image), None
 
-    def tracker(self, texture: TextureConfig) -> SignalTracker:
+    def tracker(self, texture: TextureSettings) -> SignalTracker:
         return _KldTracker(texture)
 
 
 class _JihTracker(_NoTracker):
     """Every frame's gray image, for the joint-intensity histogram of a candidate pair."""
 
-    def __init__(self, texture: TextureConfig) -> None:
+    def __init__(self, texture: TextureSettings) -> None:
         self._bins = texture.jih_bins
         self._grays: list[bytes] = []
 
@@ -230,5 +247,5 @@ class JihSignal:
 
         return None, encode_gray_png(image)
 
-    def tracker(self, texture: TextureConfig) -> SignalTracker:
+    def tracker(self, texture: TextureSettings) -> SignalTracker:
         return _JihTracker(texture)

@@ -21,14 +21,14 @@ from numpy.typing import ArrayLike, NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError, MapError
-from gtslam.features import extract_features
 from gtslam.graph import PoseGraph
 from gtslam.lookahead import insert_with_lookahead
 from gtslam.loop_closing import LoopCloser
-from gtslam.mapstate import MapState, SessionTrack
+from gtslam.mapstate import MapState
 from gtslam.mapstore import MapStore
+from gtslam.observation import Observer
 from gtslam.odometry import add_odometry
-from gtslam.place import BowVector, Vocabulary
+from gtslam.place import Vocabulary
 from gtslam.place_index import PlaceIndex
 from gtslam.records import (
     FrameInput,
@@ -90,8 +90,7 @@ class Slam:
         self._config = config
         self._camera = camera
         self._policy = config.policy
-        # What an Observation depends on: only one made with equal settings may be inserted.
-        self._observer = (config.method, config.orb, config.ground.projection, camera)
+        self._observer = Observer(config, camera)
         self._sink = _sink
         self._state = MapState(
             PoseGraph(config.backend, log=_sink is not None),
@@ -202,10 +201,15 @@ class Slam:
         Inconsistent stored data raises :class:`MapError` (from the store or here)."""
         for item in store.history():
             if isinstance(item, StoredFrame):
-                self._restore_frame(item, store)
+                try:
+                    self._state.restore_frame(item)
+                except (ValueError, KeyError, RuntimeError) as error:  # the stored data, not a bug
+                    raise MapError(
+                        f"{store.path}: frame {item.record.frame} cannot be replayed: {error}"
+                    ) from error
             else:
                 self._snapshot_current()
-                self._start_session(item)
+                self._state.start_session(item, self._config, True)
         self._snapshot_current()
         if store.baseline is not None:
             self._state.tracker.restore_baseline(*store.baseline)
@@ -214,31 +218,6 @@ class Slam:
         if self._state.current is not None:
             session = self._state.current.session_id
             self._restored_snapshots[session] = self.poses()[session]
-
-    def _restore_frame(self, stored: StoredFrame, store: MapStore) -> None:
-        state, record = self._state, stored.record
-        session = state.current
-        if (
-            session is None
-            or session.session_id != record.session
-            or record.frame != len(state.features)
-        ):
-            raise MapError(f"{store.path}: frame {record.frame} is out of order in the map")
-        try:
-            state.tracker.restore_frame(stored.gray)
-            state.features.append(stored.features)
-            state.places.add(record.frame, stored.features, stored.bow)
-            for op in stored.ops:
-                op.apply(state.graph)
-        except (ValueError, KeyError, RuntimeError) as error:  # the stored data, not a bug
-            raise MapError(
-                f"{store.path}: frame {record.frame} cannot be replayed: {error}"
-            ) from error
-        state.graph.drain()
-        session.frames.append(record.frame)
-        session.last_transform = pose2(stored.last_transform)
-        state.records.append(record)
-        state.loops.extend(stored.loops)
 
     def _writable(self) -> None:
         if self._sink is not None and self._sink.readonly:
@@ -269,28 +248,11 @@ class Slam:
             raise ValueError(f"session {session_id} already exists")
         self._writable()
         had_vocabulary = state.places.vocabulary is not None
-        vectors = self._start_session(session_id)
+        vectors = self._state.start_session(session_id, self._config, self._sink is not None)
         if self._sink is not None:
             trained = None if had_vocabulary else state.places.vocabulary
             self._sink.add_session(session_id, trained, vectors)
         return session_id
-
-    def _start_session(self, session_id: int) -> dict[int, BowVector]:
-        """Finish the current session and make ``session_id`` current; returns the
-        bag-of-words vectors of the finished session's frames when a vocabulary trained now
-        added them to the index (they had none at insertion)."""
-        state = self._state
-        finished = state.current
-        vectors: dict[int, BowVector] = {}
-        if finished is not None and finished.frames:
-            fresh_maps = self._policy.loop_scope == "many"
-            vectors = state.places.train(finished.frames, state.features, not fresh_maps)
-            if fresh_maps:
-                state.finished[finished.session_id] = state.graph.poses(finished.frames)
-                state.graph = PoseGraph(self._config.backend, log=self._sink is not None)
-                state.places.reset()
-        state.current = state.sessions[session_id] = SessionTrack(session_id, len(state.sessions))
-        return vectors
 
     # --- frames -----------------------------------------------------------------------------
 
@@ -299,25 +261,9 @@ class Slam:
         floor and its texture signal's data (the KLD methods' intensity counts, the JIH
         method's gray image). It reads no map state, so it may run on another thread while
         :meth:`insert_frame` inserts the previous frame (:meth:`insert_frames` does that).
-
-        Raises
-        ------
-        TypeError
-            The image is not a uint8 array.
-        FrameError
-            The image has the wrong shape or size.
+        Raises ``TypeError`` for a non-uint8 image, :class:`FrameError` for a wrong shape or size.
         """
-        start = perf_counter()
-        signal = self._policy.signal
-        try:
-            signal.check(image_bgr)
-            features = extract_features(
-                image_bgr, self._camera, self._config.orb, self._config.ground.projection
-            )
-        except ValueError as error:
-            raise FrameError(str(error)) from error
-        counts, gray = signal.observe(image_bgr)
-        return Observation(features, counts, gray, perf_counter() - start, self._observer)
+        return self._observer.observe(image_bgr)
 
     def insert_frame(
         self,
@@ -356,16 +302,8 @@ class Slam:
                 source = (int(source[0]), int(source[1]))
         except ValueError as error:
             raise FrameError(str(error)) from error
-        ahead = 0.0
-        if isinstance(image_bgr, Observation):
-            observation, ahead = image_bgr, image_bgr.seconds
-            if observation.maker != self._observer:
-                raise ValueError(
-                    "the observation was made for a different method, ORB, ground projection "
-                    "or camera than this map's"
-                )
-        else:
-            observation = self.observe(image_bgr)
+        ahead = image_bgr.seconds if isinstance(image_bgr, Observation) else 0.0
+        observation = self._observer.take(image_bgr)
         state = self._state
         if state.current is None:
             self.new_session()
@@ -403,7 +341,8 @@ class Slam:
         record = FrameRecord(frame, session.session_id, index, status, score, times, source)
         state.records.append(record)
         if self._sink is not None:
-            self._sink.add_frame(self._stored(record, loops_before, observation, vector))
+            stored = state.stored_frame(record, loops_before, observation, vector)
+            self._sink.add_frame(stored)
         return frame
 
     def insert_frames(self, frames: Iterable[FrameInput]) -> Iterator[int]:
@@ -420,30 +359,6 @@ class Slam:
             later one.
         """
         return insert_with_lookahead(self.observe, self.insert_frame, frames)
-
-    def _stored(
-        self,
-        record: FrameRecord,
-        loops_before: int,
-        observation: Observation,
-        vector: BowVector | None,
-    ) -> StoredFrame:
-        state = self._state
-        assert state.current is not None
-        pose = state.graph.pose(record.frame)
-        last = state.current.last_transform
-        return StoredFrame(
-            record,
-            observation.features,
-            (pose.x(), pose.y(), pose.theta()),
-            (last.x(), last.y(), last.theta()),
-            tuple(state.loops[loops_before:]),
-            tuple(state.graph.drain()),
-            observation.gray_png,
-            state.tracker.baseline_to_store(record.session),
-            observation.counts,
-            vector,
-        )
 
     def _timed_optimize(self, times: StageTimes) -> None:
         tick = perf_counter()

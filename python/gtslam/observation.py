@@ -1,0 +1,54 @@
+"""What one image yields before it meets the map: ORB features on the floor and the method's
+texture-signal data (:meth:`gtslam.Slam.observe`)."""
+
+from __future__ import annotations
+
+from time import perf_counter
+
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.camera import Camera
+from gtslam.config import Config
+from gtslam.errors import FrameError
+from gtslam.features import extract_features
+from gtslam.records import Observation
+
+__all__ = ["Observer"]
+
+
+class Observer:
+    """Observes images for one configuration and camera; thread-safe (reads no map state)."""
+
+    def __init__(self, config: Config, camera: Camera) -> None:
+        self._config = config
+        self._camera = camera
+        # What an Observation depends on: only one made with equal settings may be inserted.
+        self._key = (config.method, config.orb, config.ground.projection, camera)
+
+    def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
+        """The image's observation (``TypeError`` for a non-uint8 array, :class:`FrameError`
+        for a wrong shape or size)."""
+        start = perf_counter()
+        signal = self._config.policy.signal
+        try:
+            signal.check(image_bgr)
+            features = extract_features(
+                image_bgr, self._camera, self._config.orb, self._config.ground.projection
+            )
+        except ValueError as error:
+            raise FrameError(str(error)) from error
+        counts, gray = signal.observe(image_bgr)
+        return Observation(features, counts, gray, perf_counter() - start, self._key)
+
+    def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
+        """``image_bgr``'s observation, or ``image_bgr`` itself when it is one made with this
+        observer's settings (``ValueError`` otherwise)."""
+        if not isinstance(image_bgr, Observation):
+            return self.observe(image_bgr)
+        if image_bgr.maker != self._key:
+            raise ValueError(
+                "the observation was made for a different method, ORB, ground projection "
+                "or camera than this map's"
+            )
+        return image_bgr
