@@ -95,7 +95,7 @@ def test_frame_convention_matches_the_documentation() -> None:
     # lies at (1, 1) in frame a.
     b = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.5]])
     a = np.array([[1.0, 0.0], [1.0, 1.0], [0.5, 0.0]])
-    est = estimate_transform(a, b, sigma=0.01)
+    est = estimate_transform(a, b, sigma_m=0.01)
     np.testing.assert_allclose(est.pose, [1.0, 0.0, math.pi / 2], atol=1e-12)
     gtsam_pose = gtsam.Pose2(*est.pose)
     for pa, pb in zip(a, b, strict=True):
@@ -111,7 +111,7 @@ def test_ransac_start_recovers_the_motion_under_sixty_percent_outliers(
 ) -> None:
     for _ in range(5):
         a, b, truth = matches(rng, 200, outlier_fraction=0.6, noise_m=1e-4)
-        est = estimate_transform(a, b, loss=loss, c=c, sigma=TIGHT_SIGMA)
+        est = estimate_transform(a, b, loss=loss, c=c, sigma_m=TIGHT_SIGMA)
         dt, dtheta = pose_error(est.pose, truth)
         assert dt < 1e-3
         assert math.degrees(dtheta) < 0.05
@@ -128,7 +128,7 @@ def test_kabsch_start_with_the_papers_sigma_is_biased_by_outliers(
     for _ in range(5):
         a, b, truth = matches(rng, 200, outlier_fraction=0.6, noise_m=1e-4)
         paper = pose_error(estimate_transform(a, b, init="kabsch").pose, truth)
-        robust = pose_error(estimate_transform(a, b, sigma=TIGHT_SIGMA).pose, truth)
+        robust = pose_error(estimate_transform(a, b, sigma_m=TIGHT_SIGMA).pose, truth)
         assert paper[0] > 1e-3 or math.degrees(paper[1]) > 0.05  # fails the 1 mm / 0.05° bar
         assert paper[0] > 10 * robust[0]
         assert paper[1] > 10 * robust[1]
@@ -154,7 +154,7 @@ def test_matches_the_numpy_irls(
     for _ in range(3):
         a, b, _ = matches(rng, 80, outlier_fraction=0.2, noise_m=1e-3)
         est = estimate_transform(
-            a, b, loss=loss, c=c, sigma=sigma, init=init, max_iterations=500, tolerance=1e-13
+            a, b, loss=loss, c=c, sigma_m=sigma, init=init, max_iterations=500, tolerance=1e-13
         )
         ones = np.ones(len(a))
         start = reference.weighted_kabsch(a, b, ones) if init == "kabsch" else np.zeros(3)
@@ -235,7 +235,7 @@ def test_matches_gtsam_robust_levenberg_marquardt(
         a, b, _ = matches(rng, 100, outlier_fraction=0.2, noise_m=2e-3)
         kabsch = estimate_transform(a, b, loss="none", init="kabsch").pose
         est = estimate_transform(
-            a, b, loss=loss, c=c, sigma=sigma, init="kabsch", max_iterations=500, tolerance=1e-13
+            a, b, loss=loss, c=c, sigma_m=sigma, init="kabsch", max_iterations=500, tolerance=1e-13
         )
         pose, cov = gtsam_robust_fit(a, b, loss, c, sigma, kabsch)
         assert est.converged
@@ -249,7 +249,7 @@ def test_robust_kernels_reject_outliers_the_way_gtsam_weighs_them(
 ) -> None:
     a, b, _ = matches(rng, 60, outlier_fraction=0.3, noise_m=1e-3)
     for loss, c in [("huber", 1.345), ("cauchy", 1.0), ("geman_mcclure", 1.0)]:
-        est = estimate_transform(a, b, loss=loss, c=c, sigma=0.01)
+        est = estimate_transform(a, b, loss=loss, c=c, sigma_m=0.01)
         e = np.linalg.norm(reference.rigid_residuals(np.array(est.pose), a, b), axis=1) / 0.01
         kernel = M_ESTIMATORS[loss](c)
         np.testing.assert_allclose(est.weights, [kernel.weight(x) for x in e], rtol=1e-9)
@@ -307,7 +307,7 @@ def test_one_surviving_weight_is_degenerate() -> None:
     b = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
     a = np.array([[0.0, 0.0], [5.0, 3.0], [-4.0, 7.0]])
     with pytest.raises(EstimationError, match="singular"):
-        estimate_transform(a, b, sigma=1e-9, c=1.0, init="identity")
+        estimate_transform(a, b, sigma_m=1e-9, c=1.0, init="identity")
 
 
 # --- argument checking -----------------------------------------------------------------------
@@ -355,11 +355,11 @@ def test_dtypes_and_shapes_are_checked() -> None:
         ({"c": 0.0}, "c must be"),
         ({"c": -1.0}, "c must be"),
         ({"c": math.nan}, "c must be"),
-        ({"sigma": 0.0}, "sigma must be"),
-        ({"sigma": math.inf}, "sigma must be"),
+        ({"sigma_m": 0.0}, "sigma must be"),
+        ({"sigma_m": math.inf}, "sigma must be"),
         ({"loss": "tukey"}, "unknown loss"),
         ({"init": "lm"}, "unknown init"),
-        ({"ransac_threshold": 0.0}, "ransac_threshold"),
+        ({"ransac_threshold_m": 0.0}, "ransac_threshold"),
         ({"ransac_confidence": 0.0}, "ransac_confidence"),
         ({"ransac_confidence": 1.0}, "ransac_confidence"),
         ({"ransac_max_iterations": 0}, "ransac_max_iterations"),
@@ -381,7 +381,7 @@ def test_invalid_parameters_raise_value_error(kwargs: dict[str, object], message
 
 def test_result_unpacks_and_is_frozen(rng: np.random.Generator) -> None:
     a, b, _ = matches(rng, 30, outlier_fraction=0.2, noise_m=1e-3)
-    est = estimate_transform(a, b, sigma=TIGHT_SIGMA)
+    est = estimate_transform(a, b, sigma_m=TIGHT_SIGMA)
     pose, cov = est
     assert pose == est.pose
     assert isinstance(pose, tuple)
@@ -415,13 +415,13 @@ def test_iteration_cap_and_convergence_are_reported(rng: np.random.Generator) ->
 
 def test_same_seed_same_result_and_other_seeds_agree(rng: np.random.Generator) -> None:
     a, b, truth = matches(rng, 300, outlier_fraction=0.5, noise_m=1e-4)
-    first = estimate_transform(a, b, sigma=TIGHT_SIGMA, seed=7)
-    again = estimate_transform(a, b, sigma=TIGHT_SIGMA, seed=7)
+    first = estimate_transform(a, b, sigma_m=TIGHT_SIGMA, seed=7)
+    again = estimate_transform(a, b, sigma_m=TIGHT_SIGMA, seed=7)
     assert first.pose == again.pose
     np.testing.assert_array_equal(first.cov, again.cov)
     np.testing.assert_array_equal(first.weights, again.weights)
     for seed in range(5):
-        other = estimate_transform(a, b, sigma=TIGHT_SIGMA, seed=seed)
+        other = estimate_transform(a, b, sigma_m=TIGHT_SIGMA, seed=seed)
         dt, dtheta = pose_error(other.pose, truth)
         assert dt < 1e-3
         assert math.degrees(dtheta) < 0.05
@@ -446,8 +446,20 @@ def test_known_motion_is_recovered_under_thirty_percent_outliers(
     a, b, _ = matches(rng, n, outlier_fraction=0.3, noise_m=1e-4, pose=truth)
     # A high confidence makes missing every all-inlier pair (RANSAC's only way to fail here)
     # a one-in-a-million event per example.
-    est = estimate_transform(a, b, sigma=TIGHT_SIGMA, ransac_confidence=0.999999, seed=seed)
+    est = estimate_transform(a, b, sigma_m=TIGHT_SIGMA, ransac_confidence=0.999999, seed=seed)
     dt, dtheta = pose_error(est.pose, truth)
     assert dt < 1e-3
     assert math.degrees(dtheta) < 0.05
     assert np.all((est.weights >= 0.0) & (est.weights <= 1.0))
+
+
+def test_renamed_keywords_still_work_with_a_deprecation_warning(rng: np.random.Generator) -> None:
+    b = rng.uniform(-0.3, 0.3, (40, 2))
+    a = b + np.array([0.1, -0.05])
+    new = estimate_transform(a, b, sigma_m=0.005, ransac_threshold_m=0.004)
+    with pytest.warns(DeprecationWarning, match="use sigma_m="):
+        old = estimate_transform(a, b, sigma=0.005, ransac_threshold_m=0.004)
+    with pytest.warns(DeprecationWarning, match="use ransac_threshold_m="):
+        older = estimate_transform(a, b, sigma_m=0.005, ransac_threshold=0.004)
+    assert old.pose == new.pose == older.pose
+    np.testing.assert_array_equal(old.cov, new.cov)

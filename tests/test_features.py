@@ -71,8 +71,8 @@ def test_extract_features_matches_bare_opencv() -> None:
     assert isinstance(features, Features)
     n = len(features)
     assert 900 <= n <= 1000
-    assert features.points.shape == (n, 2)
-    assert features.points.dtype == np.float64
+    assert features.points_m.shape == (n, 2)
+    assert features.points_m.dtype == np.float64
     assert features.descriptors.shape == (n, 32)
     assert features.descriptors.dtype == np.uint8
     assert features.keypoints_px.shape == (n, 2)
@@ -80,19 +80,19 @@ def test_extract_features_matches_bare_opencv() -> None:
     pixels, descriptors = bare_orb(cv2.cvtColor(IMAGE, cv2.COLOR_BGR2GRAY))
     assert np.array_equal(features.keypoints_px, pixels)
     assert np.array_equal(features.descriptors, descriptors)
-    for array in (features.points, features.descriptors, features.keypoints_px):
+    for array in (features.points_m, features.descriptors, features.keypoints_px):
         assert not array.flags.writeable
 
 
 def test_points_are_the_floor_points_of_the_keypoints() -> None:
     features = extract_features(IMAGE, CAMERA)
-    assert np.array_equal(features.points, CAMERA.ground_points(features.keypoints_px))
+    assert np.array_equal(features.points_m, CAMERA.ground_points(features.keypoints_px))
     exact = reference.ground_points_homography(features.keypoints_px, CAMERA.K, CAMERA.T_RC)
-    np.testing.assert_allclose(features.points, exact, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(features.points_m, exact, rtol=0, atol=1e-9)
     paper = extract_features(IMAGE, CAMERA, mode="paper")
-    assert np.array_equal(paper.points, CAMERA.ground_points(paper.keypoints_px, "paper"))
+    assert np.array_equal(paper.points_m, CAMERA.ground_points(paper.keypoints_px, "paper"))
     # The footprint of a 0.72 m camera is about 1 m x 0.56 m around a point 0.1 m ahead.
-    assert np.all(np.abs(features.points - (0.095, -0.012)) < (0.4, 0.6))
+    assert np.all(np.abs(features.points_m - (0.095, -0.012)) < (0.4, 0.6))
 
 
 def test_gray_strided_and_single_channel_inputs_agree() -> None:
@@ -103,13 +103,13 @@ def test_gray_strided_and_single_channel_inputs_agree() -> None:
     for image in (gray, gray[:, :, None], padded[5:-5, 4:-4]):
         features = extract_features(image, CAMERA)
         assert np.array_equal(features.descriptors, reference_features.descriptors)
-        assert np.array_equal(features.points, reference_features.points)
+        assert np.array_equal(features.points_m, reference_features.points_m)
 
 
 def test_an_image_without_corners_gives_empty_features() -> None:
     features = extract_features(np.full((HEIGHT, WIDTH, 3), 128, np.uint8), CAMERA)
     assert len(features) == 0
-    assert features.points.shape == (0, 2)
+    assert features.points_m.shape == (0, 2)
     assert features.descriptors.shape == (0, 32)
     assert features.keypoints_px.shape == (0, 2)
 

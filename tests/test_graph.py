@@ -28,7 +28,7 @@ def test_between_factor_from_rendered_frames_moves_the_second_frame_to_ground_tr
     a, b = session[2], session[3]
     fa, fb = (extract_features(f.image(), tiny_dataset.camera) for f in (a, b))
     matches = match_features(fa, fb)
-    estimate = estimate_transform(*matches.points(fa, fb), sigma=0.005, loss="cauchy", c=1.0)
+    estimate = estimate_transform(*matches.points(fa, fb), sigma_m=0.005, loss="cauchy", c=1.0)
     for backend in (BATCH, ISAM2):
         graph = PoseGraph(backend)
         graph.add_prior(0, a.pose, PIN)

@@ -86,8 +86,8 @@ def test_bruteforce_agrees_with_opencv_and_numpy_on_orb_features() -> None:
     shift = b.keypoints_px[matches.query_idx] - a.keypoints_px[matches.train_idx]
     assert np.median(np.abs(shift - (40, 25)), axis=0).max() < 1.0
     points_b, points_a = matches.points(b, a)
-    assert np.array_equal(points_b, b.points[matches.query_idx])
-    assert np.array_equal(points_a, a.points[matches.train_idx])
+    assert np.array_equal(points_b, b.points_m[matches.query_idx])
+    assert np.array_equal(points_a, a.points_m[matches.train_idx])
 
 
 def test_matching_is_deterministic(rng: np.random.Generator) -> None:

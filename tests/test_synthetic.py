@@ -434,7 +434,7 @@ def test_orb_odometry_recovers_the_ground_truth_motion() -> None:
                 )
                 points = ground_points(pixels[[m.trainIdx for m in matches]], camera.K, camera.T_RC)
                 estimate = gtslam.estimate_transform(
-                    points_prev, points, loss="cauchy", sigma=0.005, c=1.0, init="ransac"
+                    points_prev, points, loss="cauchy", sigma_m=0.005, c=1.0, init="ransac"
                 )
                 truth = relative_pose(np.array(pose_prev), np.array(pose))
                 error = np.array(estimate.pose) - truth

@@ -71,7 +71,7 @@ def numpy_estimate(a: Array, b: Array, iterations: int) -> tuple[Array, Array]:
 @pytest.mark.benchmark(group="estimate")
 def test_gtslam_irls(benchmark: Benchmark, matches: tuple[Array, Array]) -> None:
     a, b = matches
-    est = benchmark(estimate_transform, a, b, sigma=SIGMA, init="kabsch")
+    est = benchmark(estimate_transform, a, b, sigma_m=SIGMA, init="kabsch")
     assert est.converged
     assert_recovered(est.pose)
 
@@ -79,7 +79,7 @@ def test_gtslam_irls(benchmark: Benchmark, matches: tuple[Array, Array]) -> None
 @pytest.mark.benchmark(group="estimate")
 def test_numpy_irls(benchmark: Benchmark, matches: tuple[Array, Array]) -> None:
     a, b = matches
-    est = estimate_transform(a, b, sigma=SIGMA, init="kabsch")
+    est = estimate_transform(a, b, sigma_m=SIGMA, init="kabsch")
     pose, cov = benchmark(numpy_estimate, a, b, est.iterations)
     assert_recovered(pose)
     np.testing.assert_allclose(pose, est.pose, rtol=0, atol=1e-9)
@@ -90,7 +90,7 @@ def test_numpy_irls(benchmark: Benchmark, matches: tuple[Array, Array]) -> None:
 def test_gtslam_ransac(benchmark: Benchmark, matches: tuple[Array, Array]) -> None:
     a, b = matches
     est = benchmark(
-        estimate_transform, a, b, sigma=SIGMA, init="ransac", ransac_threshold=THRESHOLD
+        estimate_transform, a, b, sigma_m=SIGMA, init="ransac", ransac_threshold_m=THRESHOLD
     )
     assert_recovered(est.pose)
     assert est.inliers >= MATCHES - int(OUTLIER_FRACTION * MATCHES)

@@ -59,7 +59,7 @@ def features(views: tuple[NDArray[np.uint8], NDArray[np.uint8]]) -> tuple[Featur
 def test_extract_features(benchmark: Benchmark, views: Any) -> None:
     result = benchmark(extract_features, views[0], CAMERA)
     assert len(result) == 1000
-    assert result.points.shape == (1000, 2)
+    assert result.points_m.shape == (1000, 2)
 
 
 @pytest.mark.benchmark(group="features")

@@ -36,15 +36,21 @@ from gtslam.texture import (
 
 if TYPE_CHECKING:
     from gtslam.config import Config
-    from gtslam.slam import FrameInput, Observation, Slam
+    from gtslam.features import Features, extract_features
+    from gtslam.matching import match_features
+    from gtslam.records import FrameInput, Observation
+    from gtslam.slam import Slam
 
 #: Public names imported on first use: they pull in OpenCV and GTSAM, which the CLI's parser
 #: and the numeric kernels do not need.
 _LAZY = {
     "Config": "gtslam.config",
-    "FrameInput": "gtslam.slam",
-    "Observation": "gtslam.slam",
+    "Features": "gtslam.features",
+    "FrameInput": "gtslam.records",
+    "Observation": "gtslam.records",
     "Slam": "gtslam.slam",
+    "extract_features": "gtslam.features",
+    "match_features": "gtslam.matching",
 }
 
 
@@ -63,6 +69,7 @@ __all__ = [
     "Dataset",
     "DatasetError",
     "EstimationError",
+    "Features",
     "FetchError",
     "FormatError",
     "Frame",
@@ -79,6 +86,7 @@ __all__ = [
     "Vocabulary",
     "__version__",
     "estimate_transform",
+    "extract_features",
     "footprint",
     "ground_points",
     "histogram_counts",
@@ -87,6 +95,7 @@ __all__ = [
     "kl_divergence",
     "kld_score",
     "kld_score_counts",
+    "match_features",
     "overlap_area",
     "overlap_areas",
 ]

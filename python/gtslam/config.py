@@ -55,7 +55,8 @@ from typing import Any, Literal, Self, get_args
 from gtslam._deprecation import alias_getattr
 from gtslam.errors import ConfigError
 from gtslam.features import OrbConfig
-from gtslam.methods import METHODS, Method
+from gtslam.methods import METHODS as _METHODS
+from gtslam.methods import Method
 
 __all__ = [
     "PROFILES",
@@ -337,7 +338,7 @@ class Config:
     vocabulary: VocabularyConfig = field(default_factory=VocabularyConfig)
 
     def __post_init__(self) -> None:
-        _choice("method", self.method, tuple(METHODS))
+        _choice("method", self.method, tuple(_METHODS))
         _choice("profile", self.profile, PROFILES)
         for name, kind in _SECTIONS.items():
             if not isinstance(getattr(self, name), kind):
@@ -346,18 +347,18 @@ class Config:
     @property
     def policy(self) -> Method:
         """The method's policy object (:data:`gtslam.methods.METHODS`)."""
-        return METHODS[self.method]
+        return _METHODS[self.method]
 
     @classmethod
     def default(cls, method: str = "kld") -> Config:
         """The default profile: the method with method.md §8.1's flaws fixed (module docs)."""
-        _choice("method", method, tuple(METHODS))
+        _choice("method", method, tuple(_METHODS))
         return cls(method=method)
 
     @classmethod
     def paper(cls, method: str = "kld") -> Config:
         """The paper profile: the authors' behaviour and parameters (method.md §6, §9)."""
-        _choice("method", method, tuple(METHODS))
+        _choice("method", method, tuple(_METHODS))
         return cls(
             method=method,
             profile="paper",
@@ -484,5 +485,5 @@ def _toml_value(value: object) -> str:
 
 
 __getattr__ = alias_getattr(
-    "gtslam.config", {"METHODS": ("tuple(gtslam.methods.METHODS)", lambda: tuple(METHODS))}
+    "gtslam.config", {"METHODS": ("tuple(gtslam.methods.METHODS)", lambda: tuple(_METHODS))}
 )

@@ -9,6 +9,7 @@ steps, from a RANSAC, Kabsch or identity start, in Rust, and returns the covaria
 
 from __future__ import annotations
 
+import warnings
 from typing import Any, Literal
 
 from gtslam import _core
@@ -26,14 +27,17 @@ def estimate_transform(
     points_b: Any,
     loss: Loss = "geman_mcclure",
     c: float = 0.354,
-    sigma: float = 1.0,
+    sigma_m: float = 1.0,
     init: Init = "ransac",
-    ransac_threshold: float = 0.005,
+    ransac_threshold_m: float = 0.005,
     ransac_confidence: float = 0.999,
     ransac_max_iterations: int = 1000,
     seed: int = 0,
     max_iterations: int = 100,
     tolerance: float = 1e-10,
+    *,
+    sigma: float | None = None,
+    ransac_threshold: float | None = None,
 ) -> RobustEstimate:
     """Estimate the pose of frame b in frame a from point correspondences.
 
@@ -56,18 +60,18 @@ def estimate_transform(
         ``"geman_mcclure"`` (``w = c⁴ / (c² + e²)²``) or ``"none"`` (``w = 1``).
     c
         Kernel constant, > 0. The paper uses Geman–McClure with ``c = 0.354``.
-    sigma
+    sigma_m
         Isotropic point noise in metres, > 0. The paper's ``sigma = 1`` makes the kernel almost
         quadratic at floor-image scales (method.md §8.1 item 4); a few millimetres rejects
         false matches.
     init
         Start of IRLS. ``"ransac"``: seeded, deterministic two-point RANSAC (inlier when
-        ``‖p_a − R p_b − t‖ < ransac_threshold``, sample count adapted to the inlier ratio and
+        ``‖p_a − R p_b − t‖ < ransac_threshold_m``, sample count adapted to the inlier ratio and
         ``ransac_confidence``, at most ``ransac_max_iterations``; pairs with coincident points
         are skipped), its best hypothesis refined by Kabsch over its inliers, then IRLS over
         all points. ``"kabsch"``: closed-form Kabsch over all points. ``"identity"``: the
         identity pose, as the authors' Levenberg–Marquardt starts.
-    ransac_threshold
+    ransac_threshold_m
         Inlier threshold in metres, > 0; also defines :attr:`RobustEstimate.inliers`.
     ransac_confidence
         In (0, 1): probability of drawing at least one all-inlier pair.
@@ -79,6 +83,8 @@ def estimate_transform(
         Cap on IRLS steps, >= 1.
     tolerance
         IRLS stops when a step is shorter than this (metres and radians), > 0.
+    sigma, ransac_threshold
+        Deprecated names of ``sigma_m`` and ``ransac_threshold_m`` (a ``DeprecationWarning``).
 
     Returns
     -------
@@ -89,7 +95,7 @@ def estimate_transform(
         ``q_i = T⁻¹ p_a_i`` and the final weights, which equals
         ``gtsam.Marginals(...).marginalCovariance`` of the robust problem; ``.weights``
         ``(N,)`` final IRLS weights in [0, 1]; ``.inliers`` the number of matches with
-        ``‖p_a − R p_b − t‖ < ransac_threshold`` at the solution (whatever ``init``);
+        ``‖p_a − R p_b − t‖ < ransac_threshold_m`` at the solution (whatever ``init``);
         ``.iterations`` IRLS steps taken; ``.converged`` whether the last step was below
         ``tolerance``. ``pose, cov = estimate_transform(...)`` unpacks it. The arrays are
         read-only.
@@ -120,21 +126,32 @@ def estimate_transform(
     >>> import numpy as np
     >>> b = np.array([[0.0, 0.0], [0.1, 0.0], [0.0, 0.2], [0.3, 0.1]])
     >>> a = b @ np.array([[0.0, 1.0], [-1.0, 0.0]]) + [0.5, -0.2]  # theta = pi/2
-    >>> pose, cov = estimate_transform(a, b, sigma=0.01)
+    >>> pose, cov = estimate_transform(a, b, sigma_m=0.01)
     >>> np.round(pose, 9).tolist()
     [0.5, -0.2, 1.570796327]
     """
+    if sigma is not None:
+        sigma_m = _renamed("sigma", "sigma_m", sigma)
+    if ransac_threshold is not None:
+        ransac_threshold_m = _renamed("ransac_threshold", "ransac_threshold_m", ransac_threshold)
     return _core.estimate_transform(
         as_float64(points_a, "points_a"),
         as_float64(points_b, "points_b"),
         loss=loss,
         c=c,
-        sigma=sigma,
+        sigma=sigma_m,
         init=init,
-        ransac_threshold=ransac_threshold,
+        ransac_threshold=ransac_threshold_m,
         ransac_confidence=ransac_confidence,
         ransac_max_iterations=ransac_max_iterations,
         seed=seed,
         max_iterations=max_iterations,
         tolerance=tolerance,
     )
+
+
+def _renamed(old: str, new: str, value: float) -> float:
+    warnings.warn(
+        f"estimate_transform's {old}= is deprecated; use {new}=", DeprecationWarning, stacklevel=3
+    )
+    return value

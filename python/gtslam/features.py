@@ -9,6 +9,7 @@ so matched points give robot-to-robot transforms directly.
 from __future__ import annotations
 
 import threading
+import warnings
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -121,20 +122,27 @@ class Features:
 
     Attributes
     ----------
-    points : ndarray of float64, shape (N, 2)
-        Floor point of each keypoint in the robot frame, metres.
+    points_m : ndarray of float64, shape (N, 2)
+        Floor point of each keypoint in the robot frame, metres (``points`` is its deprecated
+        name).
     descriptors : ndarray of uint8, shape (N, 32)
         ORB descriptor of each keypoint.
     keypoints_px : ndarray of float64, shape (N, 2)
         Keypoint (u, v) in level-0 pixel coordinates.
     """
 
-    points: NDArray[np.float64]
+    points_m: NDArray[np.float64]
     descriptors: NDArray[np.uint8]
     keypoints_px: NDArray[np.float64]
 
     def __len__(self) -> int:
-        return int(self.points.shape[0])
+        return int(self.points_m.shape[0])
+
+    @property
+    def points(self) -> NDArray[np.float64]:
+        """Deprecated name of :attr:`points_m`."""
+        warnings.warn("Features.points is deprecated; use points_m", DeprecationWarning, 2)
+        return self.points_m
 
 
 #: The paper's ORB parameters (the defaults of :class:`OrbConfig`).
@@ -223,7 +231,7 @@ def extract_features(
         descriptors = np.empty((0, 32), dtype=np.uint8)
     points = camera.ground_points(pixels, mode)
     return Features(
-        points=_read_only(np.ascontiguousarray(points, dtype=np.float64)),
+        points_m=_read_only(np.ascontiguousarray(points, dtype=np.float64)),
         descriptors=_read_only(np.ascontiguousarray(descriptors, dtype=np.uint8)),
         keypoints_px=_read_only(pixels),
     )

@@ -8,7 +8,7 @@ from __future__ import annotations
 from time import perf_counter
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import Config
 from gtslam.geometry import overlap_area
@@ -19,7 +19,13 @@ from gtslam.records import LoopRecord, StageTimes
 from gtslam.registration import register
 from gtslam.se2 import as_array, transform_points
 
-__all__ = ["LoopCloser"]
+__all__ = ["LoopCloser", "covariance_gate"]
+
+
+def covariance_gate(log10_lambda_max: ArrayLike, max_log10_lambda: float) -> NDArray[np.bool_]:
+    """The loop acceptance gate: log10 of the (scaled) covariance's largest eigenvalue at most
+    ``max_log10_lambda`` (elementwise; NaN, a candidate without covariance, fails)."""
+    return np.asarray(np.asarray(log10_lambda_max, dtype=np.float64) <= max_log10_lambda)
 
 
 class LoopCloser:
@@ -90,7 +96,7 @@ class LoopCloser:
         scale = state.tracker.cov_scale(frame, session, candidate, cand_session, kld)
         cov = np.asarray(estimate.cov, dtype=np.float64) * scale
         log10_lambda = float(np.log10(np.linalg.eigvalsh(cov).max()))
-        accepted = log10_lambda <= config.loop.max_log10_lambda
+        accepted = bool(covariance_gate(log10_lambda, config.loop.max_log10_lambda))
         kernel, kernel_c = config.loop.loop_kernel, config.loop.loop_kernel_c
         if accepted and self._frozen(state, cand_session):
             mean, anchor_cov = anchor(state.graph.pose(candidate), estimate.pose, cov)

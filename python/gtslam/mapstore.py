@@ -576,7 +576,7 @@ def _frame_rows(frame: StoredFrame) -> _FrameRows:
         json.dumps(frame.pose),
         json.dumps(frame.last_transform),
         len(features),
-        np.ascontiguousarray(features.points, dtype=np.float64).tobytes(),
+        np.ascontiguousarray(features.points_m, dtype=np.float64).tobytes(),
         np.ascontiguousarray(features.descriptors, dtype=np.uint8).tobytes(),
         np.ascontiguousarray(features.keypoints_px, dtype=np.float64).tobytes(),
         frame.gray,

@@ -46,9 +46,9 @@ class Matches:
     def points(
         self, query: Features, train: Features
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """The matched floor points ``(query.points[query_idx], train.points[train_idx])``,
+        """The matched floor points ``(query.points_m[query_idx], train.points_m[train_idx])``,
         ready for :func:`gtslam.estimate_transform` (``points_a`` = query)."""
-        return query.points[self.query_idx], train.points[self.train_idx]
+        return query.points_m[self.query_idx], train.points_m[self.train_idx]
 
 
 def _descriptors(value: Features | NDArray[np.uint8], name: str) -> NDArray[np.uint8]:

@@ -297,7 +297,7 @@ class Slam:
         times = StageTimes()
         self._writable()
         try:
-            prior_pose = None if prior is None else pose2(prior)
+            world_from_prior = None if prior is None else pose2(prior)
             if source is not None:
                 source = (int(source[0]), int(source[1]))
         except ValueError as error:
@@ -321,14 +321,14 @@ class Slam:
         vector = state.places.vector(observation.features)
         state.places.add(frame, observation.features, vector)
         times.place_s += perf_counter() - tick
-        status, guess = add_odometry(state, session, frame, self._config, times)
-        if prior_pose is not None:
+        status, world_from_frame = add_odometry(state, session, frame, self._config, times)
+        if world_from_prior is not None:
             sigma = math.sqrt(self._config.session.prior_variance)
-            state.graph.add_prior(frame, prior_pose, (sigma, sigma, sigma))
-            guess = prior_pose
+            state.graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
+            world_from_frame = world_from_prior
         elif status in ("first", "boundary-skipped"):
-            state.graph.add_prior(frame, guess, self._config.session.weak_prior_sigmas)
-        state.graph.insert(frame, guess)
+            state.graph.add_prior(frame, world_from_frame, self._config.session.weak_prior_sigmas)
+        state.graph.insert(frame, world_from_frame)
         session.frames.append(frame)
 
         if self._policy.overlap_gate:

@@ -20,6 +20,7 @@ from gtslam._deprecation import alias_getattr
 from gtslam.camera import Camera
 from gtslam.evaluation.rundata import Columns
 from gtslam.geometry import overlap_area
+from gtslam.loop_closing import covariance_gate
 from gtslam.runner import LOOP_COLUMNS, write_csv
 from gtslam.se2 import between, transform_points
 
@@ -107,8 +108,8 @@ def authors_confusion(labelled: Columns, max_log10_lambda: float) -> dict[str, N
     scaled = labelled["log10_lambda_max"][rows]
     unscaled = scaled - np.log10(labelled["cov_scale"][rows])
     return {
-        "original": confusion_matrix(truth, unscaled <= max_log10_lambda),
-        "kld": confusion_matrix(truth, scaled <= max_log10_lambda),
+        "original": confusion_matrix(truth, covariance_gate(unscaled, max_log10_lambda)),
+        "kld": confusion_matrix(truth, covariance_gate(scaled, max_log10_lambda)),
     }
 
 
@@ -119,8 +120,8 @@ def kept_and_removed_errors(
     KLD-scaled gate keeps and those it removes (the authors' box plot)."""
     rows = _estimated(labelled) & labelled["true_loop"].astype(bool)
     scaled = labelled["log10_lambda_max"]
-    original_ok = rows & (scaled - np.log10(labelled["cov_scale"]) <= max_log10_lambda)
-    kept = original_ok & (scaled <= max_log10_lambda)
+    original_ok = rows & covariance_gate(scaled - np.log10(labelled["cov_scale"]), max_log10_lambda)
+    kept = original_ok & covariance_gate(scaled, max_log10_lambda)
     errors = labelled["err_m"]
     return errors[kept], errors[original_ok & ~kept]
 
