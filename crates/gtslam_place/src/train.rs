@@ -3,6 +3,7 @@
 
 use std::collections::VecDeque;
 
+use gtslam_estimate::SplitMix64;
 use rayon::prelude::*;
 
 use crate::descriptor::{BitCounts, Descriptor};
@@ -36,28 +37,10 @@ impl Default for TrainConfig {
     }
 }
 
-/// SplitMix64: a small, fast, well-mixed generator; plenty for seeding clusters.
-struct SplitMix64(u64);
-
-impl SplitMix64 {
-    fn next(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in `0..n` for `n > 0` (Lemire's multiply-shift).
-    fn below(&mut self, n: u64) -> u64 {
-        ((u128::from(self.next()) * u128::from(n)) >> 64) as u64
-    }
-}
-
 /// The seed of child `index` of a node seeded with `seed`: each subtree draws from its own
 /// stream, so the result does not depend on how rayon schedules the subtrees.
 fn child_seed(seed: u64, index: usize) -> u64 {
-    SplitMix64(seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)).next()
+    SplitMix64::new(seed ^ (index as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03)).next_u64()
 }
 
 /// A cluster centre with the subtree grown from its members.
@@ -89,7 +72,7 @@ fn seed_centres(
     k: usize,
     rng: &mut SplitMix64,
 ) -> Vec<Descriptor> {
-    let first = all[members[rng.below(members.len() as u64) as usize] as usize];
+    let first = all[members[rng.below(members.len())] as usize];
     let mut centres = vec![first];
     let mut distances: Vec<u32> = members
         .iter()
@@ -100,7 +83,7 @@ fn seed_centres(
         if total == 0 {
             break;
         }
-        let cut = rng.below(total) + 1;
+        let cut = rng.below(total as usize) as u64 + 1;
         let mut cumulative = 0u64;
         let mut chosen = members.len() - 1;
         for (i, &d) in distances.iter().enumerate() {
@@ -173,7 +156,7 @@ fn cluster(
         }
         return (centres, groups);
     }
-    let mut rng = SplitMix64(seed);
+    let mut rng = SplitMix64::new(seed);
     let mut centres = seed_centres(all, members, k, &mut rng);
     let mut assignment = vec![u32::MAX; members.len()];
     let (_, mut counts) = assign(all, members, &centres, &mut assignment);
@@ -340,23 +323,23 @@ pub(crate) mod tests {
         per_image: usize,
         seed: u64,
     ) -> Vec<Vec<Descriptor>> {
-        let mut rng = SplitMix64(seed);
+        let mut rng = SplitMix64::new(seed);
         let mut random = || {
             let mut bytes = [0u8; 32];
             for chunk in bytes.chunks_exact_mut(8) {
-                chunk.copy_from_slice(&rng.next().to_le_bytes());
+                chunk.copy_from_slice(&rng.next_u64().to_le_bytes());
             }
             bytes
         };
         let prototypes: Vec<[u8; 32]> = (0..16).map(|_| random()).collect();
-        let mut rng = SplitMix64(seed ^ 0xABCD);
+        let mut rng = SplitMix64::new(seed ^ 0xABCD);
         (0..images)
             .map(|_| {
                 (0..per_image)
                     .map(|_| {
-                        let mut bytes = prototypes[rng.below(16) as usize];
+                        let mut bytes = prototypes[rng.below(16)];
                         for _ in 0..8 {
-                            let bit = rng.below(256) as usize;
+                            let bit = rng.below(256);
                             bytes[bit / 8] ^= 1 << (bit % 8);
                         }
                         Descriptor::from_bytes(&bytes)
