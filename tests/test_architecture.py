@@ -15,7 +15,7 @@ from gtslam import Config, Dataset, Slam
 from gtslam.cli import main
 from gtslam.evaluation.names import label
 from gtslam.methods import METHODS, Method, method
-from gtslam.signals import NoSignal, SignalData, SignalTracker
+from gtslam.signals import NoSignal, NoTracker, SignalData, SignalTracker
 from numpy.typing import NDArray
 
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "gtslam"
@@ -166,7 +166,7 @@ def test_every_method_comes_from_the_table() -> None:
         method("nope")
 
 
-class _BrightnessTracker:
+class _BrightnessTracker(NoTracker):
     """The toy signal's state: a frame's score is its mean gray level / 255, and a loop's
     covariance is scaled by 1 + the score."""
 
@@ -175,15 +175,6 @@ class _BrightnessTracker:
         assert counts is not None
         levels = np.arange(256)
         return float((counts[0] * levels).sum() / counts[0].sum() / 255.0)
-
-    def restore_frame(self, gray_png: bytes | None) -> None:
-        pass
-
-    def restore_baseline(self, session: int, counts: NDArray[np.uint64]) -> None:
-        pass
-
-    def baseline_to_store(self, session: int) -> NDArray[np.uint64] | None:
-        return None
 
     def cov_scale(
         self, frame: int, session: int, candidate: int, cand_session: int, score: float

@@ -252,6 +252,23 @@ class PoseGraph:
         marginals = gtsam.Marginals(self._graph, self._all_estimates())
         return np.asarray(marginals.marginalCovariance(key), dtype=np.float64)
 
+    def apply(self, op: GraphOp) -> None:
+        """Perform a logged operation again (a map file's replay)."""
+        if op.kind == "prior":
+            self.add_prior(op.key_a, op.measurement, op.covariance)
+        elif op.kind in ("between", "anchor"):
+            cov = np.array(op.covariance, dtype=np.float64).reshape(3, 3)
+            if op.kind == "between":
+                self.add_between(
+                    op.key_a, op.key_b, op.measurement, cov, op.kernel, op.kernel_c, op.loop
+                )
+            else:
+                self.add_anchor(op.key_a, op.measurement, cov, op.kernel, op.kernel_c)
+        elif op.kind == "guess":
+            self.insert(op.key_a, op.measurement)
+        else:
+            self.optimize()
+
     def drain(self) -> list[GraphOp]:
         """The operations logged since the last call (empty without ``log``)."""
         if self._log is None:

@@ -77,7 +77,7 @@ class MapState:
         self.features.append(stored.features)
         self.places.add(record.frame, stored.features, stored.bow)
         for op in stored.ops:
-            op.apply(self.graph)
+            self.graph.apply(op)
         self.graph.drain()
         session.frames.append(record.frame)
         session.last_transform = pose2(stored.last_transform)

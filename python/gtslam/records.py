@@ -8,7 +8,7 @@ Storage (:mod:`gtslam.mapstore`) depends on this module and never on the session
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Literal, Protocol
 
@@ -27,7 +27,6 @@ __all__ = [
     "FrameRecord",
     "FrameSink",
     "GraphOp",
-    "GraphTarget",
     "LoopRecord",
     "Observation",
     "OdometryStatus",
@@ -151,37 +150,10 @@ class FrameInput:
     source: tuple[int, int] | None = None
 
 
-class GraphTarget(Protocol):
-    """What a :class:`GraphOp` is replayed on (:class:`gtslam.graph.PoseGraph`)."""
-
-    def add_prior(
-        self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]
-    ) -> None: ...
-    def add_between(
-        self,
-        key_a: int,
-        key_b: int,
-        a_from_b: ArrayLike | gtsam.Pose2,
-        cov: ArrayLike,
-        kernel: Kernel = "none",
-        kernel_c: float = 1.0,
-        loop: bool = False,
-    ) -> None: ...
-    def add_anchor(
-        self,
-        key: int,
-        pose: ArrayLike | gtsam.Pose2,
-        cov: ArrayLike,
-        kernel: Kernel = "none",
-        kernel_c: float = 1.0,
-    ) -> None: ...
-    def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None: ...
-    def optimize(self) -> None: ...
-
-
 @dataclass(frozen=True, slots=True)
 class GraphOp:
-    """One pose-graph operation as the graph's log saw it (:class:`gtslam.graph.PoseGraph`).
+    """One pose-graph operation as the graph's log saw it; :meth:`gtslam.graph.PoseGraph.apply`
+    performs it again.
 
     ``measurement`` is the pose (x, y, theta) of a prior, between factor, anchor or guess;
     ``covariance`` the prior's sigmas (3) or the between factor's or anchor's row-major
@@ -196,23 +168,6 @@ class GraphOp:
     kernel: Kernel = "none"
     kernel_c: float = 1.0
     loop: bool = False
-
-    def apply(self, graph: GraphTarget) -> None:
-        """Perform the operation on ``graph``."""
-        if self.kind == "prior":
-            graph.add_prior(self.key_a, self.measurement, self.covariance)
-        elif self.kind == "between":
-            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
-            graph.add_between(
-                self.key_a, self.key_b, self.measurement, cov, self.kernel, self.kernel_c, self.loop
-            )
-        elif self.kind == "anchor":
-            cov = np.array(self.covariance, dtype=np.float64).reshape(3, 3)
-            graph.add_anchor(self.key_a, self.measurement, cov, self.kernel, self.kernel_c)
-        elif self.kind == "guess":
-            graph.insert(self.key_a, self.measurement)
-        else:
-            graph.optimize()
 
 
 @dataclass(frozen=True, slots=True, eq=False)

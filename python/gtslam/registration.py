@@ -57,9 +57,9 @@ def register(query: Features, train: Features, config: Config, times: StageTimes
             points_train,
             loss=settings.loss,
             c=settings.c,
-            sigma=settings.sigma_m,
+            sigma_m=settings.sigma_m,
             init=settings.init,
-            ransac_threshold=settings.ransac_threshold_m,
+            ransac_threshold_m=settings.ransac_threshold_m,
             max_iterations=settings.max_iterations,
         )
     except EstimationError:

@@ -25,6 +25,7 @@ __all__ = [
     "JihSignal",
     "KldSignal",
     "NoSignal",
+    "NoTracker",
     "SignalData",
     "SignalTracker",
     "TextureSettings",
@@ -94,7 +95,10 @@ class TextureSignal(Protocol):
         ...
 
 
-class _NoTracker:
+class NoTracker:
+    """A tracker that keeps nothing: frames score NaN and loops keep their covariance (the
+    base of the other trackers)."""
+
     def add_frame(self, session: int, data: SignalData) -> float:
         return math.nan
 
@@ -128,10 +132,10 @@ class NoSignal:
         return None, None
 
     def tracker(self, texture: TextureSettings) -> SignalTracker:
-        return _NoTracker()
+        return NoTracker()
 
 
-class _KldTracker(_NoTracker):
+class _KldTracker(NoTracker):
     """The pooled baseline of the first session a frame arrived in, and each frame's KLD
     against it (0 inside the baseline session)."""
 
@@ -201,7 +205,7 @@ class KldSignal:
         return _KldTracker(texture)
 
 
-class _JihTracker(_NoTracker):
+class _JihTracker(NoTracker):
     """Every frame's gray image, for the joint-intensity histogram of a candidate pair."""
 
     def __init__(self, texture: TextureSettings) -> None:
