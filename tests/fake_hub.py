@@ -1,6 +1,6 @@
 """A loopback stand-in for the Hugging Face Hub, enough for ``snapshot_download`` of a dataset.
 
-It serves the routes ``huggingface_hub`` 2.7.0 calls (ecosystem.md §5; checked against the
+It serves the routes ``huggingface_hub`` 2.7.0 calls (its pinned version; checked against the
 request log): the revision lookup, the recursive tree listing, and ``HEAD``/``GET`` of each file
 with the ``X-Repo-Commit``, ``ETag`` and ``Content-Length`` headers it requires. Files live in
 memory as ``{repo path: bytes}``; no network beyond 127.0.0.1 is touched.

@@ -1,6 +1,6 @@
 """Plain-NumPy reference implementations that the Rust kernels are tested against.
 
-Written for clarity, not speed: each function follows the paper's or method.md's formula
+Written for clarity, not speed: each function follows the paper's or docs/method.md's formula
 directly so that a disagreement points at the Rust code.
 """
 
@@ -21,7 +21,7 @@ def histograms_ref(image: NDArray[np.uint8]) -> NDArray[np.float64]:
 
 
 def authors_histogram(channel: NDArray[np.uint8]) -> NDArray[np.float64]:
-    """The authors' construction (method.md §6.2): pixel/255 in 256 bins on [0, 1] with
+    """The authors' construction (docs/method.md §6.2): pixel/255 in 256 bins on [0, 1] with
     ``density=True``, times the bin width."""
     density, edges = np.histogram(channel.ravel() / 255.0, bins=256, range=(0.0, 1.0), density=True)
     return density * np.diff(edges)
@@ -102,7 +102,7 @@ def project_floor_points(
 def ground_points_paper_nominal(
     pixels: NDArray[np.float64], K: NDArray[np.float64], T_RC: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """method.md §2's closed form for the nominal camera (``R_RC = Ry(π/2)``, no skew):
+    """docs/method.md §2's closed form for the nominal camera (``R_RC = Ry(π/2)``, no skew):
     ``x = t_x − h (v − c_y) / f_y``, ``y = t_y − h (u − c_x) / f_x``."""
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     tx, ty, h = T_RC[:3, 3]
@@ -117,7 +117,7 @@ def wrap_angle(theta: float) -> float:
 
 
 def robust_weights(e: NDArray[np.float64], loss: str, c: float) -> NDArray[np.float64]:
-    """IRLS weights of GTSAM's M-estimators at whitened residual norms ``e`` (method.md §4)."""
+    """IRLS weights of GTSAM's M-estimators at whitened residual norms ``e`` (docs/method.md §4)."""
     if loss == "huber":
         return np.where(e <= c, 1.0, c / np.maximum(e, c))
     if loss == "cauchy":

@@ -222,3 +222,43 @@ def test_a_ninth_method_is_one_entry_and_one_signal_class(
         main(["run", str(tiny_dataset.root), "--method", "toy", "--out", str(tmp_path / "r")]) == 0
     )
     assert (tmp_path / "r" / "poses.csv").read_text(encoding="utf-8").count("\n") == 37
+
+
+#: The project's design notes outside the repository, which nothing in it may cite.
+OUTSIDE_DOCS = ("ecosystem.md", "house-style.md", "synthetic-floors.md", "paper.tex")
+
+
+def _tracked_text_files() -> list[Path]:
+    root = PACKAGE.parents[1]
+    names = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"],
+        cwd=root,
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.split()
+    suffixes = {".py", ".pyi", ".rs", ".md", ".toml", ".cff", ".sh"}
+    return [root / n for n in names if Path(n).suffix in suffixes and (root / n).is_file()]
+
+
+def test_every_cited_section_of_the_method_resolves_to_a_heading() -> None:
+    import re
+
+    spec = (PACKAGE.parents[1] / "docs" / "method.md").read_text(encoding="utf-8")
+    headings = set(re.findall(r"^#{2,3} (§[0-9.]+) ", spec, flags=re.MULTILINE))
+    assert {"§1", "§4", "§6.1", "§6.2", "§8.1", "§9"} <= headings
+    unresolved = []
+    outside = []
+    for path in _tracked_text_files():
+        text = path.read_text(encoding="utf-8", errors="replace")
+        for match in re.finditer(r"method\.md((?:,? ?§[0-9]+(?:\.[0-9]+)*)+)", text):
+            if not text[: match.start()].endswith("docs/"):
+                outside.append(f"{path.name}: {match.group(0)}")
+            for section in re.findall(r"§[0-9]+(?:\.[0-9]+)*", match.group(1)):
+                if section not in headings:
+                    unresolved.append(f"{path.name}: {section}")
+        for name in OUTSIDE_DOCS:
+            if name in text and path.name != "test_architecture.py":
+                outside.append(f"{path.name}: {name}")
+    assert outside == []
+    assert unresolved == []

@@ -123,7 +123,7 @@ def test_ransac_start_recovers_the_motion_under_sixty_percent_outliers(
 def test_kabsch_start_with_the_papers_sigma_is_biased_by_outliers(
     rng: np.random.Generator,
 ) -> None:
-    # σ = 1 m makes Geman–McClure almost quadratic at footprint scale (method.md §8.1 item 4):
+    # σ = 1 m makes Geman–McClure almost quadratic at footprint scale (docs/method.md §8.1 item 4):
     # the false matches pull the fit. RANSAC with a tight σ is not pulled.
     for _ in range(5):
         a, b, truth = matches(rng, 200, outlier_fraction=0.6, noise_m=1e-4)
@@ -185,7 +185,7 @@ M_ESTIMATORS: dict[str, Callable[[float], gtsam.noiseModel.mEstimator.Base]] = {
 def gtsam_robust_fit(
     a: Array, b: Array, loss: str, c: float, sigma: float, start: tuple[float, float, float]
 ) -> tuple[Array, Array]:
-    """GTSAM's version of the authors' estimator (method.md §4): one Pose2, per match a factor
+    """GTSAM's version of the authors' estimator (docs/method.md §4): one Pose2, per match a factor
     ``T.transformTo(p_a) − p_b`` under a robust isotropic noise model, robust LM from ``start``,
     and the marginal covariance."""
     noise = gtsam.noiseModel.Robust.Create(

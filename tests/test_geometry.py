@@ -66,7 +66,7 @@ def image_pixels(rng: np.random.Generator, n: int) -> Array:
 
 
 def test_gts_unit_test_point() -> None:
-    """The foundational C++ unit test: a 0.25 m nadir camera, f = 50 px (method.md §2)."""
+    """The foundational C++ unit test: a 0.25 m nadir camera, f = 50 px (docs/method.md §2)."""
     for mode in ("paper", "exact"):
         got = ground_points(np.array([[400.8, 40.8]]), K_GTS, camera_pose(), mode)
         np.testing.assert_allclose(got, [[1.296, -0.004]], rtol=0, atol=1e-12)

@@ -12,7 +12,7 @@ from gtslam._arrays import as_float64
 from gtslam.geometry import footprint, ground_points
 
 #: Rotation taking optical-frame vectors (x right, y down, z along the axis) to the camera body
-#: frame (x along the optical axis, y left, z up); method.md §1.3.
+#: frame (x along the optical axis, y left, z up); docs/method.md §1.3.
 R_CO = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 

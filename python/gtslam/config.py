@@ -1,7 +1,7 @@
 """SLAM configuration: frozen dataclasses, one per section, the paper and default profiles, TOML.
 
 :meth:`Config.paper` reproduces the authors' behaviour with the paper's parameters
-(method.md §9); :meth:`Config.default` is the same method with the flaws of method.md §8.1
+(docs/method.md §9); :meth:`Config.default` is the same method with the flaws of docs/method.md §8.1
 fixed. Every value carries its unit in its name (``_m``, ``_rad``, ``_frames``). A TOML file
 (:meth:`Config.from_toml`) holds the top-level keys ``method`` and ``profile`` and one table per
 section (``[orb]``, ``[ground]``, ``[matcher]``, ``[estimator]``, ``[loop]``, ``[texture]``,
@@ -13,29 +13,30 @@ Default-profile choices (each differs from the paper profile; measured on the sy
 ``small`` preset, seed 0, where stated):
 
 * ``ground.projection = "exact"``: ray-plane intersection instead of depth = camera height,
-  exact for the tilted camera of the synthetic rig and the real one (method.md §2, §8.1 item 10).
+  exact for the tilted camera of the synthetic rig and the real one (docs/method.md §2,
+  §8.1 item 10).
 * ``estimator``: RANSAC start (5 mm) and Cauchy IRLS with ``sigma_m = 0.005``: the paper's
-  identity start and sigma = 1 m follow false matches (method.md §8.1 item 4, issue 2's
+  identity start and sigma = 1 m follow false matches (docs/method.md §8.1 item 4, issue 2's
   measurement: a 5 mm RANSAC recovered 8 of 8 pairs where Kabsch+IRLS failed on 3).
 * ``loop.max_log10_lambda = -3.5``: Σ scales with sigma², so the paper's 1.1 gate at
   sigma = 1 m corresponds to ``1.1 + 2 log10(0.005) = -3.5`` at sigma = 5 mm.
-* ``loop.max_candidates = 5``: bounds the verification cost per frame (method.md §8.3); the
+* ``loop.max_candidates = 5``: bounds the verification cost per frame (docs/method.md §8.3); the
   best-scoring candidates are verified first, so true revisits are rarely cut.
 * ``loop.loop_kernel = "cauchy"`` (c = 1): a false loop that passes the gates is down-weighted
-  instead of corrupting the map (method.md §8.1 item 6; ecosystem.md §1: Cauchy was the best
-  single kernel against gross outliers).
+  instead of corrupting the map (docs/method.md §8.1 item 6; with GTSAM 4.3, Cauchy was the
+  best single kernel against gross outliers when measured).
 * ``texture.jih_bins = 256``: the paper's prose (the code's 10 bins can only inflate Σ 1-2x).
 * ``backend``: iSAM2 (relinearise threshold 0.01, checked every 10 updates on the touched
   cliques only) instead of batch LM after every frame: same optimum, cost flat in map size
   (checking every variable on every update grew from 0.25 to 2.7 ms per update over 10 000
   poses in 20 sessions; every 10th update on the touched cliques stayed at 0.1-0.2 ms).
 * ``session.cross_session_odometry = False``: no odometry factor between unrelated images of
-  two sessions (method.md §8.1 item 1).
+  two sessions (docs/method.md §8.1 item 1).
 * ``session.live_sessions = 1``, ``session.live_frames = 250`` and ``loop.max_loops = 1``:
   the current session and every session that began within the last 250 frames are optimised,
   older ones are frozen (loops to them become exact priors on the current frame), and
   verification stops at the first accepted loop, so the cost per frame stays flat as the map
-  grows (method.md §8.3; measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor
+  grows (docs/method.md §8.3; measured in ``benches/RESULTS.md``: iSAM2 re-eliminating a floor
   covered by many sessions grew to 117 ms per frame at 1 200 frames). With sessions of 250
   frames or more only the current one is live; a map of up to 250 frames is optimised whole,
   so short sessions are still refined by the next ones (small preset: a first session that
@@ -111,7 +112,7 @@ def _flag(where: str, value: object) -> None:
 @dataclass(frozen=True, slots=True)
 class GroundConfig:
     """Projection of keypoints to the floor: ``"exact"`` ray-plane intersection or the
-    authors' ``"paper"`` depth = camera-height approximation (method.md §2)."""
+    authors' ``"paper"`` depth = camera-height approximation (docs/method.md §2)."""
 
     projection: Literal["exact", "paper"] = "exact"
 
@@ -121,7 +122,7 @@ class GroundConfig:
 
 @dataclass(frozen=True, slots=True)
 class MatcherConfig:
-    """Descriptor matching (method.md §3): Lowe ratio (``d1 < ratio * d2``) and the matcher."""
+    """Descriptor matching (docs/method.md §3): Lowe ratio (``d1 < ratio * d2``) and the matcher."""
 
     ratio: float = 0.5
     method: Literal["bruteforce", "flann"] = "bruteforce"
@@ -135,7 +136,7 @@ class MatcherConfig:
 
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
-    """Robust SE(2) estimation (method.md §4; :func:`gtslam.estimate_transform`).
+    """Robust SE(2) estimation (docs/method.md §4; :func:`gtslam.estimate_transform`).
 
     ``loss`` and its constant ``c``, the isotropic point noise ``sigma_m`` [m], the IRLS
     start ``init``, the RANSAC inlier threshold ``ransac_threshold_m`` [m] and the IRLS
@@ -160,7 +161,7 @@ class EstimatorConfig:
 
 @dataclass(frozen=True, slots=True)
 class LoopConfig:
-    """Loop-closure candidates and gates (method.md §6.1).
+    """Loop-closure candidates and gates (docs/method.md §6.1).
 
     A candidate must be at least ``window_frames`` frames older (global index), score at least
     ``bow_min_score`` in the bag-of-words database, give at least ``min_matches`` matches and
@@ -248,7 +249,7 @@ class BackendConfig:
 
 @dataclass(frozen=True, slots=True)
 class SessionConfig:
-    """Session handling (method.md §6.1, §6.3, §8.1).
+    """Session handling (docs/method.md §6.1, §8.1).
 
     ``prior_variance`` of the isotropic prior on a frame given a pose (m² and rad²);
     ``weak_prior_sigmas`` (x [m], y [m], theta [rad]) of the prior that anchors a session whose
@@ -351,13 +352,13 @@ class Config:
 
     @classmethod
     def default(cls, method: str = "kld") -> Config:
-        """The default profile: the method with method.md §8.1's flaws fixed (module docs)."""
+        """The default profile: the method with docs/method.md §8.1's flaws fixed (module docs)."""
         _choice("method", method, tuple(_METHODS))
         return cls(method=method)
 
     @classmethod
     def paper(cls, method: str = "kld") -> Config:
-        """The paper profile: the authors' behaviour and parameters (method.md §6, §9)."""
+        """The paper profile: the authors' behaviour and parameters (docs/method.md §6, §9)."""
         _choice("method", method, tuple(_METHODS))
         return cls(
             method=method,

@@ -1,6 +1,6 @@
 """Multi-session ground-texture datasets in the authors' layout: :class:`Dataset`.
 
-The layout (method.md §1, described in :mod:`gtslam.layout`) is one path file
+The layout (docs/method.md §1, described in :mod:`gtslam.layout`) is one path file
 ``path{K}_meters.txt`` per session ``K`` listing image paths and robot poses, plus
 ``camera_matrix.txt``, ``camera_pose.txt`` and optionally ``vocabulary.bow``. Opening a dataset
 reads and checks every text file and that every image exists; images are decoded only when
@@ -380,7 +380,7 @@ def _mounting_problem(T_RC: NDArray[np.float64], camera_frame: CameraFrame) -> s
         return None
     conventions = (
         "the camera body frame (x along the optical axis, y left, z up; the authors' "
-        "convention, method.md §1.3) and the optical frame (x right, y down, z along the "
+        "convention, docs/method.md §1.3) and the optical frame (x right, y down, z along the "
         "optical axis) are related by R_CO = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], so "
         "R_body = R_optical @ R_COᵀ with the translation unchanged"
     )

@@ -1,4 +1,4 @@
-"""Robust SE(2) transform estimation from matched floor points (method.md §4).
+"""Robust SE(2) transform estimation from matched floor points (docs/method.md §4).
 
 The authors' ``TransformEstimator`` minimises the robust cost ``Σ ρ(‖T⁻¹ p_aᵢ − p_bᵢ‖ / σ)``
 with GTSAM's Levenberg–Marquardt from the identity. :func:`estimate_transform` reaches the
@@ -62,7 +62,7 @@ def estimate_transform(
         Kernel constant, > 0. The paper uses Geman–McClure with ``c = 0.354``.
     sigma_m
         Isotropic point noise in metres, > 0. The paper's ``sigma = 1`` makes the kernel almost
-        quadratic at floor-image scales (method.md §8.1 item 4); a few millimetres rejects
+        quadratic at floor-image scales (docs/method.md §8.1 item 4); a few millimetres rejects
         false matches.
     init
         Start of IRLS. ``"ransac"``: seeded, deterministic two-point RANSAC (inlier when

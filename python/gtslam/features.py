@@ -1,6 +1,6 @@
 """ORB features on the floor: keypoints, descriptors and their floor points in the robot frame.
 
-This is the authors' ``ImageParser`` (method.md §2): the image is converted to gray, OpenCV's
+This is the authors' ``ImageParser`` (docs/method.md §2): the image is converted to gray, OpenCV's
 ORB detects keypoints and computes 32-byte descriptors with the paper's parameters, and each
 keypoint is projected to the floor through the camera (:meth:`gtslam.camera.Camera.ground_points`),
 so matched points give robot-to-robot transforms directly.
@@ -30,7 +30,7 @@ _SCORE_TYPES = {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE}
 
 @dataclass(frozen=True, slots=True)
 class OrbConfig:
-    """Parameters of OpenCV's ORB, defaulting to the paper's values (method.md §2, §9).
+    """Parameters of OpenCV's ORB, defaulting to the paper's values (docs/method.md §2, §9).
 
     Attributes
     ----------

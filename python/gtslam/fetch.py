@@ -83,7 +83,7 @@ def fetch_dataset(
     except DatasetError as error:
         raise DatasetError(
             f"Downloaded {download.what} to {dest}, but it is not a dataset in the layout gtslam "
-            f"reads (method.md §1): {error}"
+            f"reads (docs/method.md §1): {error}"
         ) from error
     log.info("dataset ready in %s", dataset.root)
     return dataset
@@ -108,7 +108,7 @@ def find_dataset_root(dest: Path, contents: str = "") -> Path:
     if not roots:
         raise DatasetError(
             f"{dest}: no session path file (path{{K}}_meters.txt) was downloaded, so the "
-            "repository is not in the authors' layout (method.md §1) gtslam reads"
+            "repository is not in the authors' layout (docs/method.md §1) gtslam reads"
             + (f"; {contents}" if contents else "")
         )
     raise DatasetError(

@@ -1,6 +1,6 @@
 """Floor geometry: pixels on the floor, the camera's footprint, and footprint overlap.
 
-Frames (method.md §1.3): the robot frame has its origin on the floor, x forward, y left and
+Frames (docs/method.md §1.3): the robot frame has its origin on the floor, x forward, y left and
 z up. ``K`` is the 3x3 pinhole intrinsic matrix ``[[fx, s, cx], [0, fy, cy], [0, 0, 1]]`` in
 pixels. ``T_RC`` is the 4x4 pose of the camera in the robot frame (it maps camera points to
 robot points, metres), with the camera frame the dataset's *body* frame: x along the optical
@@ -35,7 +35,7 @@ def ground_points(pixels: Any, K: Any, T_RC: Any, mode: Mode = "exact") -> NDArr
     - ``mode="exact"`` intersects the ray with the floor: ``p = t + λ d`` with
       ``λ = −t_z / d_z``, which must be positive (the pixel sees the floor in front of the
       camera).
-    - ``mode="paper"`` is the authors' approximation (method.md §2): depth along the optical
+    - ``mode="paper"`` is the authors' approximation (docs/method.md §2): depth along the optical
       axis equals the camera height, ``p = t + t_z d``. It is exact only for a camera looking
       straight down and maps every pixel, even one that sees above the horizon.
 

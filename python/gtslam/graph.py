@@ -1,4 +1,4 @@
-"""The GTSAM Pose2 pose graph behind :class:`gtslam.Slam` (docs/method.md, "Pose graph").
+"""The GTSAM Pose2 pose graph behind :class:`gtslam.Slam` (docs/method.md §6.1).
 
 Keys are global integer frame ids (the session of each frame lives in the caller's table).
 Factors and initial guesses are queued with :meth:`PoseGraph.add_prior`,

@@ -1,4 +1,4 @@
-"""The text files of the authors' dataset layout (method.md §1), without the images.
+"""The text files of the authors' dataset layout (docs/method.md §1), without the images.
 
 A dataset directory holds one path file ``path{K}_meters.txt`` per session ``K``: pairs of lines,
 an image path relative to the path file's directory, then the robot's pose in the world as the

@@ -1,4 +1,4 @@
-"""Loop closing (docs/method.md, "Loop closing"): candidates from the place index, the gates
+"""Loop closing (docs/method.md §6.1): candidates from the place index, the gates
 (window, overlap, registration, the method's covariance scaling and the covariance gate), and
 the factor of an accepted loop: a between factor, or an exact anchor when the candidate's
 session is frozen. Every verified candidate is recorded with its reason."""

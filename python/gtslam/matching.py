@@ -1,4 +1,4 @@
-"""Descriptor matching with Lowe's ratio test, as the authors' ``KeypointMatcher`` (method.md §3).
+"""Descriptor matching with Lowe's ratio test, as the authors' matcher (docs/method.md §3).
 
 The default is exact brute-force Hamming kNN (k = 2) in Rust (``gtslam_place``: hardware
 popcount, query rows split over threads), deterministic and equal to OpenCV's

@@ -1,4 +1,4 @@
-"""The methods, as data: one table of small policy objects (docs/method.md, "Methods").
+"""The methods, as data: one table of small policy objects (docs/method.md §6.2).
 
 Each :class:`Method` holds what distinguishes it: its texture signal (:mod:`gtslam.signals`),
 whether loop candidates must overlap at the current estimates (the overlap gate), its loop

@@ -1,4 +1,4 @@
-"""Trajectory accuracy as the paper scores it (method.md §7.1).
+"""Trajectory accuracy as the paper scores it (docs/method.md §7.1).
 
 No alignment: every session is anchored to the ground truth by its first-frame prior. Errors
 are pooled over all frames of all sessions: position RMSE [m] over the x-y distances and

@@ -1,5 +1,5 @@
 """Odometry: the between factor from a session's previous frame to its new one
-(docs/method.md, "Odometry"), from a verified registration; the paper profile's fallback
+(docs/method.md §6.1), from a verified registration; the paper profile's fallback
 (the previous transform with an inflated covariance) when registration fails, and its
 odometry factor across a session boundary."""
 

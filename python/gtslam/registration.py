@@ -1,5 +1,5 @@
 """Registration of two frames: descriptor matching, the robust SE(2) estimate and the checks
-that decide whether the fit is usable (docs/method.md, "Registration"). Odometry and loop
+that decide whether the fit is usable (docs/method.md §4, §6.1). Odometry and loop
 verification share it.
 """
 

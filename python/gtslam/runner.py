@@ -1,5 +1,5 @@
-"""The paper's driver (method.md §6.1): feed a dataset's sessions to :class:`gtslam.Slam` and write
-the run's files (``gtslam run``).
+"""``gtslam run``'s work: feed a dataset's sessions to :class:`gtslam.Slam` through the session
+driver (:mod:`gtslam.driver`, docs/method.md §7.1) and write the run's files.
 
 :func:`run_dataset` passes the ground-truth pose of each session's first frame as a prior
 (variance ``config.session.prior_variance``) and snapshots each session's estimates when it

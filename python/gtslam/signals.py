@@ -1,5 +1,5 @@
 """Texture signals: what a method measures of the floor's appearance besides its geometry, and
-how that scales a loop's covariance (docs/method.md, "Texture signals").
+how that scales a loop's covariance (docs/method.md §6.2).
 
 A signal is a small frozen policy object held by a :class:`gtslam.methods.Method`:
 

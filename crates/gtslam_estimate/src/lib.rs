@@ -1,7 +1,7 @@
 //! Robust SE(2) transform estimation from 2-D point correspondences.
 //!
 //! [`estimate_rigid_transform`] fits the pose `T` of frame b in frame a (`p_a ≈ T p_b`) to
-//! matched floor points, as the authors' `TransformEstimator` does with GTSAM (method.md §4):
+//! matched floor points, as the authors' `TransformEstimator` does with GTSAM (docs/method.md §4):
 //! the robust cost `Σ ρ(‖T⁻¹ p_aᵢ − p_bᵢ‖ / σ)` with a Huber, Cauchy or Geman–McClure kernel,
 //! minimised by IRLS with closed-form weighted Kabsch steps from a RANSAC, Kabsch or identity
 //! start, and the covariance GTSAM's `Marginals` would give at the solution.

@@ -102,7 +102,7 @@ mod tests {
 
     const ERRORS: [f64; 4] = [0.5, 1.0, 3.0, 10.0];
 
-    /// Checks `loss`'s weights at [`ERRORS`] against GTSAM's values (ecosystem.md §1).
+    /// Checks `loss`'s weights at [`ERRORS`] against GTSAM 4.3's `mEstimator` values.
     fn assert_weights(loss: Loss, expected: [f64; 4], tol: f64) {
         for (e, want) in ERRORS.into_iter().zip(expected) {
             let got = loss.weight(e);
@@ -144,7 +144,7 @@ mod tests {
 
     #[test]
     fn paper_kernel_values_from_method_md() {
-        // method.md §8.1 item 4: GM(0.354) at σ = 1 gives ≈ 0.86 at 0.1 m and 0.25 at c.
+        // docs/method.md §8.1 item 4: GM(0.354) at σ = 1 gives ≈ 0.86 at 0.1 m and 0.25 at c.
         let gm = Loss::GemanMcClure { c: 0.354 };
         assert!((gm.weight(0.1) - 0.86).abs() < 0.005);
         assert!((gm.weight(0.354) - 0.25).abs() < 1e-12);

@@ -1,4 +1,4 @@
-//! Projection of image pixels onto the floor plane (method.md §1.3 and §2).
+//! Projection of image pixels onto the floor plane (docs/method.md §1.3 and §2).
 //!
 //! Frames: the robot frame R has its origin on the floor (z = 0) and z up; the camera body frame
 //! C has x along the optical axis (the dataset's `camera_pose.txt` convention); the optical frame
@@ -26,7 +26,7 @@ pub enum ProjectionMode {
     #[default]
     Exact,
     /// The authors' approximation: depth along the optical axis equals the camera height.
-    /// Exact only for a camera looking straight down (method.md §2).
+    /// Exact only for a camera looking straight down (docs/method.md §2).
     Paper,
 }
 
@@ -46,7 +46,7 @@ impl FromStr for ProjectionMode {
 ///
 /// # Examples
 ///
-/// The nominal down-looking camera of the dataset (method.md §1.3), 0.25 m above the floor:
+/// The nominal down-looking camera of the dataset (docs/method.md §1.3), 0.25 m above the floor:
 ///
 /// ```
 /// use gtslam_geometry::{FloorCamera, ProjectionMode};

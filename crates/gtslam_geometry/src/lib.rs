@@ -2,7 +2,7 @@
 //! field-of-view footprint, and the overlap area of convex polygons.
 //!
 //! Points are [`nalgebra::Point2`] in metres in the robot frame (origin on the floor, x forward,
-//! y left, z up); cameras follow the dataset convention of method.md §1.3 ([`FloorCamera`]).
+//! y left, z up); cameras follow the dataset convention of docs/method.md §1.3 ([`FloorCamera`]).
 //!
 //! ```
 //! use gtslam_geometry::{footprint, overlap_area, FloorCamera, ProjectionMode};

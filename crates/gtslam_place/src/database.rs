@@ -19,7 +19,7 @@ const VERSION: u32 = 1;
 pub struct QueryConfig {
     /// Most results returned (`None`: every entry that passes `min_score`).
     pub top_k: Option<usize>,
-    /// Smallest score returned (the authors stop at 0.1, method.md §5). Entries that share no
+    /// Smallest score returned (the authors stop at 0.1, docs/method.md §5). Entries that share no
     /// word with the query are never returned, whatever this is.
     pub min_score: f64,
     /// How many of the most recently added entries to leave out (e.g. the frame itself and its

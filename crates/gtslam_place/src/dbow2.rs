@@ -1,5 +1,5 @@
 //! Import of DBoW2 vocabularies (`TemplatedVocabulary::save` through `cv::FileStorage`, the
-//! authors' `vocabulary.bow`, method.md §1.4) from their OpenCV YAML text.
+//! authors' `vocabulary.bow`, docs/method.md §1.4) from their OpenCV YAML text.
 //!
 //! The layout DBoW2 writes is
 //! ```text

@@ -1,4 +1,4 @@
-//! Exact two-nearest-neighbour search by Hamming distance and Lowe's ratio test (method.md §3).
+//! Exact two-nearest-neighbour search by Hamming distance and Lowe's ratio test (docs/method.md §3).
 //!
 //! Brute force over every train descriptor, as OpenCV's `BFMatcher(NORM_HAMMING).knnMatch`
 //! with `k = 2`, with its tie rule: a later train descriptor displaces a neighbour only when it

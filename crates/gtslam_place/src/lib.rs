@@ -1,4 +1,4 @@
-//! Binary bag-of-words place recognition, as DBoW2 does it for ORB descriptors (method.md §5).
+//! Binary bag-of-words place recognition, as DBoW2 does it for ORB descriptors (docs/method.md §5).
 //!
 //! - [`Vocabulary`]: a tree of binary words trained by hierarchical k-majority clustering
 //!   ([`Vocabulary::train`]), imported from DBoW2 ([`Vocabulary::from_dbow2_yaml`]) or read from

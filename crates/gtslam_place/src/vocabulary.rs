@@ -74,7 +74,7 @@ pub struct Vocabulary {
 }
 
 /// Checks DBoW2 scoring and weighting codes: only L1 scoring with TF-IDF weighting is
-/// supported (the configuration of the authors' vocabulary, method.md §5).
+/// supported (the configuration of the authors' vocabulary, docs/method.md §5).
 pub(crate) fn check_schemes(scoring: i64, weighting: i64) -> Result<(), PlaceError> {
     const SCORING: [&str; 6] = [
         "L1_NORM",

@@ -1,4 +1,4 @@
-"""``gtslam evaluate DATASET --out REPORT``: the paper's evaluation (method.md §7) in one command.
+"""``gtslam evaluate DATASET --out REPORT``: the paper's evaluation (docs/method.md §7), at once.
 
 Runs the chosen methods (in ``--jobs`` worker processes), then writes ``metrics.json`` and the
 Table I-shaped ``table.md``, trajectory maps, labelled loop candidates with confusion matrices,

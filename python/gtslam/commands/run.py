@@ -1,6 +1,6 @@
 """``gtslam run DATASET --method M --out DIR``: run one SLAM method over every session.
 
-Feeds the sessions as the paper's driver does (method.md §6.1): a ground-truth prior on each
+Feeds the sessions as the paper's driver does (docs/method.md §6.1): a ground-truth prior on each
 session's first frame, and a snapshot of each session's estimates when it ends. Writes
 ``poses.csv`` (the snapshots), ``poses_final.csv`` (after the last session), ``poses_s{K}.tum``
 per session, ``loops.csv``, ``times.csv`` and ``config.toml`` to DIR.

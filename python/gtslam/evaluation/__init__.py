@@ -1,4 +1,4 @@
-"""The paper's evaluation (method.md §7) and more, as ``gtslam evaluate`` runs it.
+"""The paper's evaluation (docs/method.md §7) and more, as ``gtslam evaluate`` runs it.
 
 :func:`gtslam.evaluation.pipeline.evaluate` runs methods over a dataset (in worker processes),
 then scores and plots the runs from their files: accuracy (:mod:`.accuracy`), loop-closure

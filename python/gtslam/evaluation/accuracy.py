@@ -1,8 +1,8 @@
-"""Accuracy of the runs (method.md §7.1): ``metrics.json`` and the Table I-shaped Markdown table.
+"""Accuracy of the runs (docs/method.md §7.1): ``metrics.json`` and the Table I-shaped table.
 
 Each session is scored with its end-of-session estimates (the paper's metric), pooled over all
 frames of all sessions with no alignment (:mod:`gtslam.metrics`); per-session RMSE and the RMSE
-of the final graph (after the last session, method.md §8.1 item 3) are extra columns.
+of the final graph (after the last session, docs/method.md §8.1 item 3) are extra columns.
 """
 
 from __future__ import annotations

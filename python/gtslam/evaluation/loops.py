@@ -1,4 +1,4 @@
-"""Loop-closure candidates judged by ground truth (method.md §7.3).
+"""Loop-closure candidates judged by ground truth (docs/method.md §7.3).
 
 A candidate is a true loop when the ground-truth floor footprints of its two frames overlap
 (any positive area); its error compares the estimated pose of the candidate in the current

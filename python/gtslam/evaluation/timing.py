@@ -1,4 +1,4 @@
-"""The timing profile (method.md §7.5): average per-observation processing time against the
+"""The timing profile (docs/method.md §7.5): average per-observation processing time against the
 number of frames in the map.
 
 As the paper times it, ``repeats`` independent :class:`gtslam.Slam` instances are fed each frame

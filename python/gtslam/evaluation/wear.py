@@ -1,4 +1,4 @@
-"""Floor wear from the KLD scores (method.md §7.4, and a gridded map beyond the paper).
+"""Floor wear from the KLD scores (docs/method.md §7.4, and a gridded map beyond the paper).
 
 The paper's heat map places each frame at its image centre on the floor (the estimated robot
 pose moved by the camera's projection of the centre pixel) and colours it by the frame's KLD

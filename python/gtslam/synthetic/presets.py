@@ -43,7 +43,7 @@ class Preset:
             )
 
 
-#: The paper's camera (method.md §1.1, paper §IV-A): an Intel RealSense D435i, rectified to
+#: The paper's camera (docs/method.md §1.1, paper §IV-A): an Intel RealSense D435i, rectified to
 #: 1266x711 (about 69° x 42° field of view), 0.72 m above the floor, mounted a little ahead of
 #: the robot's origin with a slight tilt. Its ground pixel is about 0.78 mm.
 PAPER_RIG = Rig(

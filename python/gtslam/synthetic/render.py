@@ -1,7 +1,7 @@
 """Render what the downward camera sees of a floor, through the exact floor-to-image mapping.
 
 A pixel ``(u, v)`` sees the floor point where its ray meets z = 0, so the floor plane and the
-image are related by a homography built from ``K`` and ``T_RC`` (method.md §1.3): world
+image are related by a homography built from ``K`` and ``T_RC`` (docs/method.md §1.3): world
 ``(X, Y, 0)`` -> robot frame (inverse robot pose) -> camera body frame (``T_RC⁻¹``) -> optical
 frame (``R_COᵀ``) -> pixels (``K``). The floor is sampled on a grid finer than its texels and
 box-filtered down to the sensor's pixels (anti-aliasing), then blurred by the optics, vignetted,
