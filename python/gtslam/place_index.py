@@ -30,8 +30,8 @@ class PlaceIndex:
 
     def reset(self) -> None:
         """Empty the index (a fresh map per session)."""
-        usable = self._config.policy.closes_loops and self.vocabulary is not None
-        self._database = PlaceDatabase(self.vocabulary) if usable else None  # type: ignore[arg-type]
+        vocabulary = self.vocabulary if self._config.policy.closes_loops else None
+        self._database = None if vocabulary is None else PlaceDatabase(vocabulary)
         self._frames = []
 
     def vector(self, features: Features) -> BowVector | None:
