@@ -20,6 +20,7 @@ from gtslam.errors import (
     FrameError,
     GtslamError,
     MapError,
+    OutputError,
 )
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.geometry import footprint, ground_points, overlap_area, overlap_areas
@@ -72,6 +73,7 @@ __all__ = [
     "HistogramAccumulator",
     "MapError",
     "Observation",
+    "OutputError",
     "PlaceDatabase",
     "RobustEstimate",
     "Session",

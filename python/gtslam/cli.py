@@ -14,12 +14,19 @@ import sys
 from collections.abc import Sequence
 
 from gtslam import __version__
-from gtslam.errors import GtslamError
+from gtslam.errors import GtslamError, printable
 
 #: Subcommand modules, in the order ``gtslam --help`` lists them.
 COMMANDS = ("synth", "fetch", "vocab", "run", "evaluate", "demo", "bench")
 
 log = logging.getLogger("gtslam")
+
+
+class _PrintableFormatter(logging.Formatter):
+    """Log lines with control characters escaped (file names in messages come from disk)."""
+
+    def formatMessage(self, record: logging.LogRecord) -> str:  # noqa: N802 (logging's name)
+        return printable(super().formatMessage(record))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,10 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; exit codes: 0 ok, 1 known error, 2 usage error."""
     args = build_parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.DEBUG if args.verbose else logging.INFO,
-        format="%(levelname)s: %(message)s",
-    )
+    handler = logging.StreamHandler()
+    handler.setFormatter(_PrintableFormatter("%(levelname)s: %(message)s"))
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler])
     try:
         code: int = args.run(args)
     except (GtslamError, OSError) as error:

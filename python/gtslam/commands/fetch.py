@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from gtslam.commands import echo
 from gtslam.fetch import DATASET_REVISION, REPO_ID
 
 log = logging.getLogger(__name__)
@@ -64,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.verify:
         dataset.verify()
-    print(dataset.summary())
+    echo(dataset.summary())
     return 0
 
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import logging
 
+from gtslam.commands import echo
+
 log = logging.getLogger(__name__)
 
 #: The presets of :data:`gtslam.synthetic.PRESET_NAMES` and the floor styles of
@@ -62,5 +64,5 @@ def run(args: argparse.Namespace) -> int:
     except FileExistsError:
         log.error("%s is not empty; pass --overwrite to replace the dataset in it", args.out)
         return 1
-    print(dataset.summary())
+    echo(dataset.summary())
     return 0
