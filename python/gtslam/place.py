@@ -15,8 +15,9 @@ seeded, and query results are ordered by score, then id.
 
 from __future__ import annotations
 
-import gzip
 import os
+import re
+import struct
 import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
@@ -28,12 +29,93 @@ from numpy.typing import NDArray
 
 from gtslam import _core
 from gtslam._core import FormatError
+from gtslam.errors import printable
+from gtslam.files import write_file
 
-__all__ = ["BowVector", "FormatError", "PlaceDatabase", "Vocabulary", "VocabularyTree"]
+__all__ = [
+    "MAX_VOCABULARY_BYTES",
+    "BowVector",
+    "FormatError",
+    "PlaceDatabase",
+    "Vocabulary",
+    "VocabularyTree",
+    "training_problem",
+]
 
+#: Largest vocabulary a gzip-compressed file may inflate to (1 GiB; a DBoW2 text vocabulary of
+#: a million words takes about 350 MB). Within it, a file inflates at most to the size its own
+#: header allows (:func:`_promised_bytes`).
+MAX_VOCABULARY_BYTES = 1 << 30
 #: First bytes of a vocabulary in gtslam's binary format.
 _VOCABULARY_MAGIC = b"GTSLVOC\0"
 _GZIP_MAGIC = b"\x1f\x8b"
+#: Inflated bytes read before the size bound is known: they hold the header of either format.
+_HEAD_BYTES = 1 << 16
+#: Generous bytes per node of DBoW2's YAML (a node line with its descriptor, and a word line).
+_YAML_NODE_BYTES = 1024
+_YAML_K = re.compile(rb"^\s*k:\s*(\d+)\s*$", re.MULTILINE)
+_YAML_L = re.compile(rb"^\s*L:\s*(\d+)\s*$", re.MULTILINE)
+
+
+def training_problem(descriptor_arrays: list[NDArray[np.uint8]]) -> str | None:
+    """Why :meth:`Vocabulary.train` cannot train on these images' descriptors (fewer than two
+    images, or no descriptor at all: an untextured floor), or ``None`` when it can."""
+    if len(descriptor_arrays) < 2:
+        return f"{len(descriptor_arrays)} image(s); training needs at least 2"
+    if not any(len(d) for d in descriptor_arrays):
+        return f"no ORB features in {len(descriptor_arrays)} images"
+    return None
+
+
+def _promised_bytes(head: bytes) -> int | None:
+    """The most bytes a vocabulary beginning with ``head`` can hold, from its own header:
+    gtslam's binary format states its node count (each node takes 36 bytes and each word, at
+    most one per node, 12), DBoW2's YAML its branching ``k`` and depth ``L`` (at most
+    k + k² + ... + k^L nodes). ``None`` when ``head`` starts neither format."""
+    if head.startswith(_VOCABULARY_MAGIC) and len(head) >= 26:
+        nodes = int(struct.unpack_from("<I", head, 22)[0])
+        return 38 + 48 * nodes
+    k, levels = _YAML_K.search(head), _YAML_L.search(head)
+    if k is None or levels is None:
+        return None
+    branching, depth = int(k.group(1)), min(int(levels.group(1)), 64)
+    nodes = sum(min(branching**level, MAX_VOCABULARY_BYTES) for level in range(1, depth + 1))
+    return _HEAD_BYTES + _YAML_NODE_BYTES * nodes
+
+
+def _inflate(data: bytes) -> bytes:
+    """The gzip stream ``data``, inflated no further than its vocabulary header allows (and
+    :data:`MAX_VOCABULARY_BYTES`), so a small file cannot swell to gigabytes."""
+    stream = zlib.decompressobj(wbits=16 + zlib.MAX_WBITS)
+    try:
+        parts = [stream.decompress(data, _HEAD_BYTES)]
+        promised = _promised_bytes(parts[0])
+        if promised is None:
+            raise FormatError(
+                "the gzip data holds neither gtslam's binary vocabulary format nor "
+                "DBoW2 YAML with k and L"
+            )
+        limit = min(promised, MAX_VOCABULARY_BYTES)
+        size = len(parts[0])
+        while not stream.eof and size <= limit:
+            parts.append(stream.decompress(stream.unconsumed_tail, limit + 1 - size))
+            size += len(parts[-1])
+            if not parts[-1] and not stream.unconsumed_tail:
+                break  # the input ended before the stream did
+    except zlib.error as error:
+        raise FormatError(f"corrupt gzip data ({error})") from error
+    if size > limit:
+        allowed = (
+            "the most its vocabulary header allows"
+            if promised <= MAX_VOCABULARY_BYTES
+            else "the most gtslam inflates (MAX_VOCABULARY_BYTES)"
+        )
+        raise FormatError(f"the gzip data inflates beyond {limit} bytes, {allowed}")
+    if not stream.eof:
+        raise FormatError("corrupt gzip data (the stream is truncated)")
+    if stream.unused_data.strip(b"\0"):
+        raise FormatError("corrupt gzip data (bytes after the end of the stream)")
+    return b"".join(parts)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -146,8 +228,9 @@ class Vocabulary:
         """Read a vocabulary file, detecting its format.
 
         gtslam's binary format (:meth:`save`) or DBoW2's OpenCV YAML (``%YAML`` header, node
-        ``vocabulary``; gzip-compressed files too). Only DBoW2 vocabularies with L1 scoring and
-        TF-IDF weighting are supported.
+        ``vocabulary``), either of them gzip-compressed too: a compressed file is inflated at
+        most to the size its header allows (and :data:`MAX_VOCABULARY_BYTES`). Only DBoW2
+        vocabularies with L1 scoring and TF-IDF weighting are supported.
 
         Raises
         ------
@@ -157,25 +240,27 @@ class Vocabulary:
             The file is neither format, or is truncated, corrupt or unsupported.
         """
         data = Path(path).read_bytes()
-        if data.startswith(_GZIP_MAGIC):
-            try:
-                data = gzip.decompress(data)
-            except (OSError, EOFError, zlib.error) as error:
-                raise FormatError(f"{path}: corrupt gzip data ({error})") from error
         try:
+            if data.startswith(_GZIP_MAGIC):
+                data = _inflate(data)
             if data.startswith(_VOCABULARY_MAGIC):
                 return cls.from_bytes(data)
             return cls.from_dbow2_yaml(data)
         except FormatError as error:
-            raise FormatError(f"{path}: {error}") from error
+            raise FormatError(printable(f"{path}: {error}")) from error
 
     def save(self, path: str | os.PathLike[str]) -> None:
-        """Write the vocabulary in gtslam's binary format (written to a temporary file first,
-        then renamed, so an interrupted save never leaves a truncated file at ``path``)."""
-        target = Path(path)
-        temporary = target.with_name(target.name + ".tmp")
-        temporary.write_bytes(self.to_bytes())
-        os.replace(temporary, target)
+        """Write the vocabulary in gtslam's binary format: whole or not at all (into a new
+        temporary file beside ``path``, then renamed over it), replacing only a regular file.
+
+        Raises
+        ------
+        OutputError
+            ``path`` is a symbolic link, a folder or a device.
+        OSError
+            The folder cannot be written.
+        """
+        write_file(path, self.to_bytes(), "vocabulary")
 
     @classmethod
     def from_bytes(cls, data: bytes) -> Vocabulary:
