@@ -31,9 +31,15 @@ frames whose ``insert_frame`` had returned, plus the frame in flight; what is st
 a prefix of the frames inserted, and a reopened map continues from the first unstored frame
 exactly as an uninterrupted process would. Reopening replays the stored operations through
 the same back-end updates in the same order, so a continued map has exactly the poses of one
-uninterrupted process (iSAM2's result depends on the update order). One process writes a
-map at a time (an advisory lock on ``MAP.lock`` that the operating system releases when the
-writer dies); any number of processes may read it meanwhile, and see committed frames only.
+uninterrupted process (iSAM2's result depends on the update order). One writer writes a
+map at a time: it locks the map file itself (:class:`gtslam.files.FileLock`, the file's device
+and inode, so that no second name of the file, a symbolic or hard link or another path to it,
+reaches a second writer; the operating system releases the lock when the writer dies) and
+refuses a map file with more than one name, since SQLite keeps its journal beside the name it
+opens; any number of processes may read the map meanwhile, and see committed frames only (a
+map in a read-only folder is read as it stands). A write that fails (a full disk) raises one
+:class:`~gtslam.errors.MapError` naming the cause; the file keeps every frame committed before
+it, and the store refuses further writes until the map is reopened.
 
 Workflow
 --------
@@ -51,11 +57,12 @@ then ``gtslam run DATASET --method kld --map map.db --sessions 2 --out B``.
 
 from __future__ import annotations
 
-import fcntl
+import contextlib
 import json
 import math
 import os
 import sqlite3
+import tempfile
 import tomllib
 import zlib
 from collections.abc import Iterator, Mapping, Sequence
@@ -73,6 +80,7 @@ from gtslam.camera import Camera
 from gtslam.config import BackendConfig, Config, Kernel
 from gtslam.errors import GtslamError, MapError
 from gtslam.features import Features
+from gtslam.files import FileLock, file_kind, new_file_mode, sync_folder
 from gtslam.graph import PoseGraph
 from gtslam.place import BowVector, Vocabulary
 from gtslam.slam import FrameRecord, LoopRecord, OdometryStatus, Reason, StageTimes
@@ -281,33 +289,34 @@ class _FrameRows:
     meta: Sequence[tuple[str, str | bytes]]
 
 
-def _lock_path(path: Path) -> Path:
-    return path.with_name(path.name + ".lock")
+def _lock(path: Path) -> FileLock:
+    """The writer's lock on the map file at ``path``."""
+    lock = FileLock.acquire(path)
+    if lock is None:
+        raise MapError(
+            f"{path} is already open for writing by process {FileLock.holder(path)}; one "
+            "writer writes a map at a time (open it read-only to read it meanwhile)"
+        )
+    return lock
 
 
-class _WriterLock:
-    """An exclusive advisory lock on ``MAP.lock`` holding the writer's pid."""
-
-    def __init__(self, path: Path) -> None:
-        self._fd = os.open(_lock_path(path), os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self._fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.pread(self._fd, 32, 0).decode("ascii", "replace").strip() or "?"
-            os.close(self._fd)
-            raise MapError(
-                f"{path} is already open for writing by process {holder}; one process writes "
-                "a map at a time (open it with readonly=True to read it meanwhile)"
-            ) from None
-        os.ftruncate(self._fd, 0)
-        os.pwrite(self._fd, f"{os.getpid()}\n".encode("ascii"), 0)
-
-    def release(self) -> None:
-        if self._fd >= 0:
-            os.ftruncate(self._fd, 0)
-            fcntl.flock(self._fd, fcntl.LOCK_UN)
-            os.close(self._fd)
-            self._fd = -1
+def _check_writable_place(path: Path) -> None:
+    """Refuse to write the map at ``path`` when its folder or the file is read-only, or the
+    file has more than one name."""
+    if not os.access(path.parent, os.W_OK):
+        raise MapError(
+            f"{path}: the map's folder is read-only, and a writer needs to create its journal "
+            f"({path.name}-wal) there; open the map read-only to read it"
+        )
+    if path.exists() and not os.access(path, os.W_OK):
+        raise MapError(f"{path}: the map file is read-only; open it read-only to read it")
+    links = path.stat().st_nlink if path.exists() else 1
+    if links > 1:
+        raise MapError(
+            f"{path}: the map file has {links} names (hard links); SQLite keeps a map's journal "
+            "beside the name it is opened by, so a map is written through one name only: "
+            "remove the other links"
+        )
 
 
 def _camera_json(camera: Camera) -> str:
@@ -390,7 +399,7 @@ class MapStore:
         self,
         path: Path,
         connection: sqlite3.Connection,
-        lock: _WriterLock | None,
+        lock: FileLock | None,
         commit_every: int = 1,
     ):
         self.path = path
@@ -398,6 +407,7 @@ class MapStore:
         self._lock = lock
         self._commit_every = _check_commit_every(commit_every)
         self._pending: list[_FrameRows] = []
+        self._failed: str | None = None  # why a write failed: the store takes no more
         self._check()
         self.config, self.camera, self.vocabulary = self._read_meta()
         self.baseline: tuple[int, NDArray[np.uint64]] | None = None
@@ -419,46 +429,40 @@ class MapStore:
         overwrite: bool = False,
         commit_every: int = 1,
     ) -> MapStore:
-        """Start a new map file at ``path`` (an existing file is refused unless
-        ``overwrite``). The file appears complete or not at all: it is written under a
-        temporary name and renamed into place."""
+        """Start a new map file at ``path``. An existing map file is refused unless
+        ``overwrite``, anything else (another file, a symbolic link, a folder) always. The
+        file appears complete or not at all: it is written under a new temporary name and
+        linked into place (renamed over the old map with ``overwrite``), locked before it
+        appears."""
         _check_commit_every(commit_every)
         where = Path(path)
-        lock = _WriterLock(where)
+        kind = file_kind(where)
+        if kind is not None and not overwrite:
+            raise MapError(f"{where} already exists; open it, or pass overwrite=True")
+        if kind not in (None, "file") or (kind == "file" and not _is_sqlite(where)):
+            what = "not a map file" if kind == "file" else kind
+            raise MapError(f"{where} is {what}; overwrite replaces only a map file")
+        _check_writable_place(where)
+        old = None if kind is None else _lock(where)
+        descriptor, name = tempfile.mkstemp(
+            dir=where.parent, prefix=f".{where.name}.", suffix=".new"
+        )
+        os.close(descriptor)
+        draft = Path(name)
         try:
-            if where.exists() and not overwrite:
-                raise MapError(f"{where} already exists; open it, or pass overwrite=True")
-            draft = where.with_name(where.name + ".new")
-            for name in (draft, where):
-                for suffix in ("", "-wal", "-shm"):
-                    Path(str(name) + suffix).unlink(missing_ok=True)
-            connection = _connect(draft, readonly=False)
+            _write_empty_map(draft, config, camera, vocabulary)
+            lock = _lock(draft)
             try:
-                connection.execute("PRAGMA journal_mode = WAL")
-                header = [str(FORMAT_VERSION), config.to_toml(), _camera_json(camera)]
-                meta: list[tuple[str, str | bytes]] = [
-                    ("format_version", header[0]),
-                    ("config", header[1]),
-                    ("camera", header[2]),
-                    ("header_crc", str(_crc(header))),
-                ]
-                if vocabulary is not None:
-                    meta.append(("vocabulary", vocabulary.to_bytes()))
-                connection.executescript(f"BEGIN;\n{_SCHEMA}")
-                connection.executemany("INSERT INTO meta VALUES (?, ?)", meta)
-                connection.execute("COMMIT")
-            finally:
-                connection.close()  # checkpoints the WAL into the file
-            os.replace(draft, where)
-            directory = os.open(where.parent, os.O_RDONLY)
-            try:
-                os.fsync(directory)
-            finally:
-                os.close(directory)
-            return cls._attach(where, lock, commit_every)
-        except BaseException:
-            lock.release()
-            raise
+                _put_in_place(draft, where, replace=old is not None)
+                return cls._attach(where, lock, commit_every)
+            except BaseException:
+                lock.release()
+                raise
+        finally:
+            for suffix in ("", "-wal", "-shm"):
+                Path(str(draft) + suffix).unlink(missing_ok=True)
+            if old is not None:
+                old.release()
 
     @classmethod
     def open(
@@ -469,7 +473,9 @@ class MapStore:
         where = Path(path)
         if not where.is_file():
             raise MapError(f"{where}: no such map file")
-        lock = None if readonly else _WriterLock(where)
+        if not readonly:
+            _check_writable_place(where)
+        lock = None if readonly else _lock(where)
         try:
             return cls._attach(where, lock, commit_every)
         except BaseException:
@@ -478,7 +484,7 @@ class MapStore:
             raise
 
     @classmethod
-    def _attach(cls, where: Path, lock: _WriterLock | None, commit_every: int) -> MapStore:
+    def _attach(cls, where: Path, lock: FileLock | None, commit_every: int) -> MapStore:
         """Connect to ``where`` (read-only without ``lock``) and wrap the connection, closing it
         again if that fails."""
         connection = _connect(where, readonly=lock is None)
@@ -490,9 +496,11 @@ class MapStore:
 
     def close(self) -> None:
         """Write the buffered frames (:meth:`flush`), close the file and release the writer's
-        lock; the file is closed and the lock released even when that write fails."""
+        lock; the file is closed and the lock released even when that write fails. After a
+        failed write nothing more is tried: the buffered frames are dropped."""
         try:
-            self.flush()
+            if self._failed is None:
+                self.flush()
         finally:
             self._pending.clear()
             self._db.close()
@@ -595,6 +603,16 @@ class MapStore:
                 )
         yield from items
 
+    def session_frames(self) -> dict[int, int]:
+        """How many frames the map holds of each session, in the order the sessions were
+        started (a session without frames counts 0)."""
+        with self._reading():
+            rows = self._db.execute(
+                "SELECT s.session, COUNT(f.frame) FROM sessions AS s LEFT JOIN frames AS f "
+                "ON f.session = s.session GROUP BY s.position ORDER BY s.position"
+            ).fetchall()
+        return {int(session): int(count) for session, count in rows}
+
     def frame_histograms(self) -> dict[int, NDArray[np.uint64]]:
         """Each stored frame's own ``(C, 256)`` histogram counts by frame id (KLD methods; the
         image the KLD scores: gray for ``kld-gray``), read with :meth:`history`."""
@@ -642,7 +660,7 @@ class MapStore:
     def add_frame(self, frame: StoredFrame) -> None:
         """Write one frame and its graph operations: buffered, and the buffer written in one
         transaction once it holds ``commit_every`` frames (at once with the default 1)."""
-        self._check_writable()
+        self.check_writable()
         self._pending.append(_frame_rows(frame))
         if len(self._pending) >= self._commit_every:
             self.flush()
@@ -656,27 +674,37 @@ class MapStore:
     @contextmanager
     def _transaction(self) -> Iterator[sqlite3.Connection]:
         """A write transaction that first writes the buffered frames; they leave the buffer
-        once it commits (on a failure they stay buffered and nothing is written)."""
-        with self._writing() as db:
-            for rows in self._pending:
-                marks = ", ".join("?" * len(rows.frame))
-                db.execute(f"INSERT INTO frames VALUES ({marks})", rows.frame)
-                db.executemany(
-                    "INSERT INTO factors (frame, kind, key_a, key_b, measurement, covariance, "
-                    "kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
-                    rows.factors,
-                )
-                db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", rows.meta)
-            yield db
+        once it commits. On a failure nothing is written and the store refuses every later
+        write (the caller's memory is then ahead of the file)."""
+        self.check_writable()
+        try:
+            with _Transaction(self._db, self.path) as db:
+                for rows in self._pending:
+                    marks = ", ".join("?" * len(rows.frame))
+                    db.execute(f"INSERT INTO frames VALUES ({marks})", rows.frame)
+                    db.executemany(
+                        "INSERT INTO factors (frame, kind, key_a, key_b, measurement, "
+                        "covariance, kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                        rows.factors,
+                    )
+                    db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", rows.meta)
+                yield db
+        except BaseException as error:
+            self._failed = str(error) or type(error).__name__
+            raise
         self._pending.clear()
 
-    def _check_writable(self) -> None:
+    def check_writable(self) -> None:
+        """Raise :class:`MapError` unless frames and sessions may be written: the store is
+        read-only, or an earlier write failed."""
         if self._lock is None:
             raise MapError(f"{self.path} is open read-only")
-
-    def _writing(self) -> _Transaction:
-        self._check_writable()
-        return _Transaction(self._db, self.path)
+        if self._failed is not None:
+            raise MapError(
+                f"{self.path}: an earlier write to the map failed ({self._failed}), so the map "
+                "in memory is ahead of the file; reopen the map to continue from its last "
+                "stored frame"
+            )
 
 
 def _check_commit_every(commit_every: object) -> int:
@@ -778,8 +806,8 @@ class _Reading:
 
 
 class _Transaction:
-    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on error); sqlite errors become
-    :class:`MapError`."""
+    """``BEGIN IMMEDIATE`` ... ``COMMIT`` (``ROLLBACK`` on error); sqlite errors become one
+    :class:`MapError` naming the cause."""
 
     def __init__(self, db: sqlite3.Connection, path: Path) -> None:
         self._db = db
@@ -789,22 +817,48 @@ class _Transaction:
         try:
             self._db.execute("BEGIN IMMEDIATE")
         except sqlite3.Error as error:
-            raise MapError(f"{self._path}: cannot write the map ({error})") from error
+            raise _write_error(self._path, error) from error
         return self._db
 
     def __exit__(
         self, kind: type[BaseException] | None, error: BaseException | None, _: Any
     ) -> None:
         if error is not None:
-            self._db.execute("ROLLBACK")
+            self._rollback()
             if isinstance(error, sqlite3.Error):
-                raise MapError(f"{self._path}: cannot write the map ({error})") from error
+                raise _write_error(self._path, error) from error
             return
         try:
             self._db.execute("COMMIT")
-        except sqlite3.Error as error:
-            self._db.execute("ROLLBACK")
-            raise MapError(f"{self._path}: cannot write the map ({error})") from error
+        except sqlite3.Error as failure:
+            self._rollback()
+            raise _write_error(self._path, failure) from failure
+
+    def _rollback(self) -> None:
+        """Undo the open transaction, if SQLite has not already (it does on a full disk); a
+        failing rollback must not hide the error that caused it."""
+        if self._db.in_transaction:
+            with contextlib.suppress(sqlite3.Error):
+                self._db.execute("ROLLBACK")
+
+
+#: Causes of failed writes, by SQLite's primary result code.
+_WRITE_CAUSES = {
+    "SQLITE_FULL": "the disk is full",
+    "SQLITE_IOERR": "the disk failed to write",
+    "SQLITE_READONLY": "the map file or its folder became read-only",
+    "SQLITE_BUSY": "another connection kept the map busy",
+    "SQLITE_CORRUPT": "the map file is corrupt",
+}
+
+
+def _write_error(path: Path, error: sqlite3.Error) -> MapError:
+    name = str(getattr(error, "sqlite_errorname", ""))
+    cause = next((text for code, text in _WRITE_CAUSES.items() if name.startswith(code)), None)
+    reason = str(error) if cause is None else f"{cause} ({error})"
+    return MapError(
+        f"{path}: cannot write the map: {reason}; the file keeps every frame written before"
+    )
 
 
 def _crc(values: Sequence[object], rows: Sequence[Sequence[object]] = ()) -> int:
@@ -829,23 +883,106 @@ def _crc(values: Sequence[object], rows: Sequence[Sequence[object]] = ()) -> int
 
 
 def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
+    """A connection to the map file; any thread may use it (:class:`gtslam.Slam` serialises
+    the calls). A reader in a folder it may not write (where SQLite cannot create the map's
+    shared-memory index) reads the file as it stands, provided no journal holds frames not yet
+    in it."""
     try:
-        if readonly:
-            connection = sqlite3.connect(
-                f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None
-            )
-        else:
-            connection = sqlite3.connect(path, isolation_level=None)
-        try:
-            connection.execute("PRAGMA busy_timeout = 10000")
-            if not readonly:  # the WAL journal mode is set once, by create, and persists
-                connection.execute("PRAGMA synchronous = FULL")
-        except BaseException:
+        connection = _open_connection(path, readonly, immutable=False)
+        if readonly and _folder_refused(connection):
             connection.close()
-            raise
+            if Path(f"{path}-wal").exists():
+                raise MapError(
+                    f"{path}: the map's folder is read-only and {path.name}-wal holds frames "
+                    "not yet in the map file; read the map where its folder is writable"
+                )
+            connection = _open_connection(path, readonly, immutable=True)
     except sqlite3.Error as error:
         raise MapError(f"{path}: not a readable map file ({error})") from error
     return connection
+
+
+def _open_connection(path: Path, readonly: bool, immutable: bool) -> sqlite3.Connection:
+    if readonly:
+        mode = "mode=ro&immutable=1" if immutable else "mode=ro"
+        connection = sqlite3.connect(
+            f"{path.resolve().as_uri()}?{mode}",
+            uri=True,
+            isolation_level=None,
+            check_same_thread=False,
+        )
+    else:
+        connection = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+    try:
+        connection.execute("PRAGMA busy_timeout = 10000")
+        if not readonly:  # the WAL journal mode is set once, by create, and persists
+            connection.execute("PRAGMA synchronous = FULL")
+    except BaseException:
+        connection.close()
+        raise
+    return connection
+
+
+def _folder_refused(connection: sqlite3.Connection) -> bool:
+    """Whether a read-only connection cannot read because SQLite may not write the folder."""
+    try:
+        connection.execute("PRAGMA schema_version").fetchone()
+    except sqlite3.Error as error:
+        if getattr(error, "sqlite_errorname", "") == "SQLITE_READONLY_DIRECTORY":
+            return True
+        raise
+    return False
+
+
+def _is_sqlite(path: Path) -> bool:
+    """Whether the file at ``path`` is empty or starts as an SQLite database does."""
+    with path.open("rb") as handle:
+        head = handle.read(16)
+    return head in (b"", b"SQLite format 3\x00")
+
+
+def _write_empty_map(
+    path: Path, config: Config, camera: Camera, vocabulary: Vocabulary | None
+) -> None:
+    """Write a complete map without frames into the empty file ``path``."""
+    connection = _connect(path, readonly=False)
+    try:
+        connection.execute("PRAGMA journal_mode = WAL")
+        header = [str(FORMAT_VERSION), config.to_toml(), _camera_json(camera)]
+        meta: list[tuple[str, str | bytes]] = [
+            ("format_version", header[0]),
+            ("config", header[1]),
+            ("camera", header[2]),
+            ("header_crc", str(_crc(header))),
+        ]
+        if vocabulary is not None:
+            meta.append(("vocabulary", vocabulary.to_bytes()))
+        connection.executescript(f"BEGIN;\n{_SCHEMA}")
+        connection.executemany("INSERT INTO meta VALUES (?, ?)", meta)
+        connection.execute("COMMIT")
+    finally:
+        connection.close()  # checkpoints the WAL into the file
+    os.chmod(path, new_file_mode())
+
+
+def _put_in_place(draft: Path, where: Path, replace: bool) -> None:
+    """Give the finished ``draft`` the name ``where``: renamed over the old map (whose journal
+    goes first, so it is never applied to the new file), or linked where nothing may appear
+    meanwhile (a map created by someone else at the same moment is refused)."""
+    if replace:
+        for suffix in ("-wal", "-shm"):
+            Path(f"{where}{suffix}").unlink(missing_ok=True)
+        os.replace(draft, where)
+    else:
+        try:
+            os.link(draft, where)
+        except FileExistsError:
+            raise MapError(f"{where} already exists; open it, or pass overwrite=True") from None
+        except OSError:  # no hard links on this file system: rename, checking first
+            if file_kind(where) is not None:
+                raise MapError(f"{where} already exists; open it, or pass overwrite=True") from None
+            os.replace(draft, where)
+    sync_folder(where.parent)
 
 
 def _op_from_row(row: Sequence[Any]) -> GraphOp:

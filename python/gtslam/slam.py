@@ -11,7 +11,9 @@ was accepted or rejected (:meth:`Slam.loop_closures`).
 
 from __future__ import annotations
 
+import logging
 import math
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -32,13 +34,16 @@ from gtslam.features import Features, extract_features
 from gtslam.geometry import overlap_area
 from gtslam.graph import PoseGraph, anchor, pose2
 from gtslam.matching import match_features
-from gtslam.place import BowVector, PlaceDatabase, Vocabulary
+from gtslam.place import BowVector, PlaceDatabase, Vocabulary, training_problem
 from gtslam.texture import HistogramAccumulator, histogram_counts, jih_score, kld_score_counts
+from gtslam.threads import serialised
 
 if TYPE_CHECKING:
     from gtslam.mapstore import MapStore, StoredFrame
 
 __all__ = ["FrameInput", "FrameRecord", "LoopRecord", "Observation", "Slam", "StageTimes"]
+
+log = logging.getLogger(__name__)
 
 #: Odometry outcome of a frame: ``"first"`` (first frame of a session, no odometry),
 #: ``"ok"``, ``"fallback"`` (matching or estimation failed: the previous transform with the
@@ -168,7 +173,15 @@ class Slam:
     every frame is durable once :meth:`insert_frame` returns (with ``commit_every=N``, once N
     frames are buffered or at :meth:`flush`, :meth:`new_session` or :meth:`close`), and a
     reopened map continues exactly as one uninterrupted process would. Without a map file
-    nothing is stored.
+    nothing is stored. After :meth:`close` (or leaving a ``with`` block) a map refuses every
+    write with :class:`MapError`, as it does after a failed write to its file.
+
+    Threads
+    -------
+    Any thread may use a :class:`Slam`, one call at a time: concurrent calls wait for each
+    other (each :meth:`insert_frame` is one step; frames fed from several threads at once
+    enter the current session in the order their calls get through). :meth:`observe` reads no
+    map state and runs concurrently with everything.
     """
 
     def __init__(
@@ -201,6 +214,8 @@ class Slam:
         self._baseline_session: int | None = None
         self._store: MapStore | None = None
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
+        self._lock = threading.RLock()
+        self._closed = False
 
     # --- map files --------------------------------------------------------------------------
 
@@ -273,10 +288,14 @@ class Slam:
 
         store = MapStore.open(path, readonly, commit_every)
         try:
-            if config is not None and config.to_toml() != store.config.to_toml():
+            differences = [] if config is None else store.config.differences(config)
+            if differences:
+                listed = "; ".join(
+                    f"{key} = {a} in the map, {b} given" for key, a, b in differences
+                )
                 raise MapError(
-                    f"{path} was made with a different configuration; use the map's own "
-                    "(Slam.open without config) or start a new map"
+                    f"{path} was made with a different configuration ({listed}); use the map's "
+                    "own (Slam.open without config) or start a new map"
                 )
             if camera is not None and camera != store.camera:
                 raise MapError(f"{path} was made with a different camera (K, T_RC or size)")
@@ -289,13 +308,17 @@ class Slam:
         slam._store = store
         return slam
 
+    @serialised
     def close(self) -> None:
         """Write the buffered frames (:meth:`flush`), close the map file (if any) and release
-        its writer's lock (also when that write fails); the in-memory map stays readable."""
+        its writer's lock (also when that write fails); the in-memory map stays readable and
+        refuses every write from now on."""
+        self._closed = True
         if self._store is not None:
             store, self._store = self._store, None
             store.close()
 
+    @serialised
     def flush(self) -> None:
         """Write the frames buffered by ``commit_every`` to the map file now, in one
         transaction (nothing to do without a map file or buffered frames)."""
@@ -309,6 +332,7 @@ class Slam:
         self.close()
 
     @property
+    @serialised
     def restored_snapshots(self) -> dict[int, NDArray[np.float64]]:
         """For a map reopened with :meth:`open`: each stored session's ``(N, 3)`` estimates as
         they stood after its last stored frame (the paper's end-of-session metric)."""
@@ -359,8 +383,12 @@ class Slam:
         self._loops.extend(stored.loops)
 
     def _writable(self) -> None:
-        if self._store is not None and self._store.readonly:
-            raise MapError(f"{self._store.path} is open read-only")
+        """Refuse a write (before anything changes) to a closed map, a read-only one or one
+        whose file failed a write."""
+        if self._closed:
+            raise MapError("the map is closed; open it again to add sessions or frames")
+        if self._store is not None:
+            self._store.check_writable()
 
     @property
     def config(self) -> Config:
@@ -374,14 +402,17 @@ class Slam:
 
     # --- sessions ---------------------------------------------------------------------------
 
+    @serialised
     def new_session(self, session_id: int | None = None) -> int:
         """Start a new session and return its id (``None``: one more than the largest so far,
-        0 for the first). Frames inserted next belong to it."""
+        0 for the first; ids are 64-bit signed integers). Frames inserted next belong to it."""
         if session_id is None:
             session_id = max(self._sessions, default=-1) + 1
         if isinstance(session_id, bool) or not isinstance(session_id, int | np.integer):
             raise TypeError(f"session_id must be an integer, got {session_id!r}")
         session_id = int(session_id)
+        if not -(2**63) <= session_id < 2**63:
+            raise ValueError(f"session_id must be a 64-bit signed integer, got {session_id}")
         if session_id in self._sessions:
             raise ValueError(f"session {session_id} already exists")
         self._writable()
@@ -397,29 +428,43 @@ class Slam:
         return session_id
 
     def _end_session(self, session: _Session) -> dict[int, BowVector]:
-        """Finish ``session``; returns the bag-of-words vectors of its frames when a vocabulary
-        trained now added them to the database (they had none at insertion)."""
+        """Finish ``session``; returns the bag-of-words vectors of the map's frames when a
+        vocabulary trained now added them to the database (they had none at insertion)."""
         vectors: dict[int, BowVector] = {}
-        needs_database = self._config.method != "odometry"
-        if needs_database and self._vocabulary is None:
-            settings = self._config.vocabulary
-            self._vocabulary = Vocabulary.train(
-                [self._features[f].descriptors for f in session.frames],
-                k=settings.k,
-                levels=settings.levels,
-                seed=settings.seed,
-            )
-            self._new_database()
-            if self._config.method != "original-many":
-                for frame in session.frames:
-                    vector = self._bow_vector(frame)
-                    self._add_to_database(frame, vector)
-                    if vector is not None:
-                        vectors[frame] = vector
+        if self._config.method != "odometry" and self._vocabulary is None:
+            vectors = self._train_vocabulary(session.session_id)
         if self._config.method == "original-many":
             self._finished[session.session_id] = self._graph.poses(session.frames)
             self._graph = type(self._graph)(self._config.backend)
             self._new_database()
+        return vectors
+
+    def _train_vocabulary(self, session_id: int) -> dict[int, BowVector]:
+        """Train the vocabulary from every frame so far, once they hold enough texture, and
+        add them to the new database (not for ``original-many``); returns their vectors."""
+        frames = [f for s in self._sessions.values() for f in s.frames]
+        descriptors = [self._features[f].descriptors for f in frames]
+        problem = training_problem(descriptors)
+        if problem is not None:
+            log.warning(
+                "no vocabulary after session %d (%s): loops are searched once the map's "
+                "frames can train one",
+                session_id,
+                problem,
+            )
+            return {}
+        settings = self._config.vocabulary
+        self._vocabulary = Vocabulary.train(
+            descriptors, k=settings.k, levels=settings.levels, seed=settings.seed
+        )
+        self._new_database()
+        vectors: dict[int, BowVector] = {}
+        if self._config.method != "original-many":
+            for frame in frames:
+                vector = self._bow_vector(frame)
+                self._add_to_database(frame, vector)
+                if vector is not None:
+                    vectors[frame] = vector
         return vectors
 
     def _new_database(self) -> None:
@@ -473,6 +518,7 @@ class Slam:
         gray = _encode_gray(image_bgr) if self._config.method == "jih" else None
         return Observation(features, counts, gray, perf_counter() - start, self._observer)
 
+    @serialised
     def insert_frame(
         self,
         image_bgr: NDArray[np.uint8] | Observation,
@@ -843,6 +889,7 @@ class Slam:
 
     # --- results ----------------------------------------------------------------------------
 
+    @serialised
     def poses(self) -> dict[int, NDArray[np.float64]]:
         """Current estimates per session: ``{session_id: (N, 3) array of x, y, theta}`` in
         frame order (finished sessions of ``original-many`` keep their final map)."""
@@ -854,10 +901,12 @@ class Slam:
                 out[session_id] = self._graph.poses(session.frames)
         return out
 
+    @serialised
     def loop_closures(self) -> list[LoopRecord]:
         """Every verified loop-closure candidate so far, in the order verified."""
         return list(self._loops)
 
+    @serialised
     def kld_scores(self) -> dict[int, NDArray[np.float64]]:
         """Each frame's KLD score per session (0 in the baseline session; NaN for methods that
         do not use KLD)."""
@@ -866,14 +915,17 @@ class Slam:
             for session_id, session in self._sessions.items()
         }
 
+    @serialised
     def frames(self) -> list[FrameRecord]:
         """The record of every inserted frame, by frame id."""
         return list(self._records)
 
+    @serialised
     def frame(self, frame: int) -> FrameRecord:
         """The record of one inserted frame (``frames()[frame]`` without copying the list)."""
         return self._records[frame]
 
+    @serialised
     def marginal_covariance(self, frame: int) -> NDArray[np.float64]:
         """The 3x3 marginal covariance of a frame of the current map (x, y, theta)."""
         return self._graph.marginal_covariance(frame)
