@@ -67,6 +67,7 @@ __all__ = [
     "SessionConfig",
     "TextureConfig",
     "VocabularyConfig",
+    "read_toml",
 ]
 
 Method = Literal[
@@ -101,11 +102,18 @@ def _number(where: str, value: object, low: float | None = None, strict: bool = 
         raise _fail(where, f"must be {'>' if strict else '>='} {low}", value)
 
 
-def _integer(where: str, value: object, low: int) -> None:
+def _integer(where: str, value: object, low: int, high: int | None = None, why: str = "") -> None:
+    """``value`` must be an integer >= ``low`` (and <= ``high``, for the reason ``why``)."""
     if isinstance(value, bool) or not isinstance(value, int):
         raise _fail(where, "must be an integer", value)
     if value < low:
         raise _fail(where, f"must be >= {low}", value)
+    if high is not None and value > high:
+        raise _fail(where, f"must be <= {high} ({why})", value)
+
+
+#: Why the counts that drive work per frame are bounded.
+_PER_FRAME = "the work of every frame grows with it"
 
 
 def _choice(where: str, value: object, choices: tuple[Any, ...]) -> None:
@@ -165,7 +173,7 @@ class EstimatorConfig:
         _number("estimator.sigma_m", self.sigma_m, 0.0)
         _choice("estimator.init", self.init, ("ransac", "kabsch", "identity"))
         _number("estimator.ransac_threshold_m", self.ransac_threshold_m, 0.0)
-        _integer("estimator.max_iterations", self.max_iterations, 1)
+        _integer("estimator.max_iterations", self.max_iterations, 1, 10_000, _PER_FRAME)
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,13 +198,15 @@ class LoopConfig:
     loop_kernel_c: float = 1.0
 
     def __post_init__(self) -> None:
-        _integer("loop.window_frames", self.window_frames, 1)
+        _integer("loop.window_frames", self.window_frames, 1, 2**31 - 1, "a frame count")
         _number("loop.bow_min_score", self.bow_min_score, 0.0, strict=False)
-        _integer("loop.min_matches", self.min_matches, 2)
+        _integer("loop.min_matches", self.min_matches, 2, 2**31 - 1, "a match count")
         _number("loop.max_log10_lambda", self.max_log10_lambda)
         for name in ("max_candidates", "max_loops"):
             if getattr(self, name) is not None:
-                _integer(f"loop.{name}", getattr(self, name), 1)
+                _integer(
+                    f"loop.{name}", getattr(self, name), 1, 100_000, f'{_PER_FRAME}; "none": all'
+                )
         _choice("loop.loop_kernel", self.loop_kernel, ("none", "huber", "cauchy", "geman_mcclure"))
         _number("loop.loop_kernel_c", self.loop_kernel_c, 0.0)
 
@@ -244,13 +254,19 @@ class BackendConfig:
     def __post_init__(self) -> None:
         _choice("backend.solver", self.solver, ("isam2", "batch"))
         _number("backend.isam2_relinearize_threshold", self.isam2_relinearize_threshold, 0.0)
-        _integer("backend.isam2_relinearize_skip", self.isam2_relinearize_skip, 1)
+        _integer(
+            "backend.isam2_relinearize_skip",
+            self.isam2_relinearize_skip,
+            1,
+            2**31 - 1,
+            "GTSAM stores it as a 32-bit integer",
+        )
         _flag(
             "backend.isam2_partial_relinearization_check",
             self.isam2_partial_relinearization_check,
         )
-        _integer("backend.isam2_extra_updates", self.isam2_extra_updates, 0)
-        _integer("backend.lm_max_iterations", self.lm_max_iterations, 1)
+        _integer("backend.isam2_extra_updates", self.isam2_extra_updates, 0, 100, _PER_FRAME)
+        _integer("backend.lm_max_iterations", self.lm_max_iterations, 1, 10_000, _PER_FRAME)
         _number("backend.lm_relative_error_tol", self.lm_relative_error_tol, 0.0)
         _number("backend.lm_absolute_error_tol", self.lm_absolute_error_tol, 0.0)
         _number("backend.lm_lambda_initial", self.lm_lambda_initial, 0.0)
@@ -311,9 +327,9 @@ class VocabularyConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        _integer("vocabulary.k", self.k, 2)
-        _integer("vocabulary.levels", self.levels, 1)
-        _integer("vocabulary.seed", self.seed, 0)
+        _integer("vocabulary.k", self.k, 2, 1024, "the largest branching training supports")
+        _integer("vocabulary.levels", self.levels, 1, 32, "the deepest tree training supports")
+        _integer("vocabulary.seed", self.seed, 0, 2**64 - 1, "seeds are 64-bit")
 
 
 _SECTIONS: dict[str, type[Any]] = {
@@ -399,15 +415,10 @@ class Config:
         Raises
         ------
         ConfigError
-            Unreadable TOML, an unknown section or key, or a bad value; the message names the
-            key.
-        OSError
-            The file cannot be read.
+            A file that cannot be read, is not UTF-8 or not TOML, an unknown section or key,
+            or a bad value; the message names the file and the key.
         """
-        try:
-            data = tomllib.loads(Path(path).read_text(encoding="utf-8"))
-        except tomllib.TOMLDecodeError as error:
-            raise ConfigError(f"{path}: invalid TOML: {error}") from error
+        data = read_toml(path)
         try:
             return cls.from_dict(data, base)
         except ConfigError as error:
@@ -436,6 +447,23 @@ class Config:
         except TypeError as error:  # a field of the wrong type reaches a dataclass check
             raise ConfigError(str(error)) from error
 
+    def differences(self, other: Config) -> list[tuple[str, str, str]]:
+        """The settings in which ``other`` differs from this configuration: ``(key, value
+        here, value in other)`` with the values as TOML text, e.g. ``("loop.window_frames",
+        "30", "5")``; empty when the two are equal."""
+        found = [
+            (key, _toml_value(getattr(self, key)), _toml_value(getattr(other, key)))
+            for key in ("method", "profile")
+            if getattr(self, key) != getattr(other, key)
+        ]
+        for name in _SECTIONS:
+            ours, theirs = getattr(self, name), getattr(other, name)
+            for item in fields(ours):
+                a, b = getattr(ours, item.name), getattr(theirs, item.name)
+                if a != b:
+                    found.append((f"{name}.{item.name}", _toml_value(a), _toml_value(b)))
+        return found
+
     def to_toml(self) -> str:
         """The configuration as TOML text that :meth:`from_toml` reads back equal."""
         lines = [f"method = {_toml_value(self.method)}", f"profile = {_toml_value(self.profile)}"]
@@ -451,6 +479,32 @@ class Config:
         """A copy with ``backend.solver`` replaced."""
         _choice("backend.solver", solver, ("isam2", "batch"))
         return replace(self, backend=replace(self.backend, solver=solver))  # type: ignore[arg-type]
+
+
+def read_toml(path: str | PathLike[str]) -> dict[str, Any]:
+    """The TOML document in the file ``path``.
+
+    Raises
+    ------
+    ConfigError
+        The file cannot be read, is not UTF-8 text or not valid TOML (the message names the
+        file and where).
+    """
+    try:
+        data = Path(path).read_bytes()
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read the configuration ({error.strerror})") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise ConfigError(
+            f"{path}: not UTF-8 text (byte {error.start} is {data[error.start]:#04x}); TOML "
+            "files are UTF-8"
+        ) from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"{path}: invalid TOML: {error}") from error
 
 
 def _section(name: str, current: Any, table: dict[str, Any]) -> Any:

@@ -8,6 +8,7 @@ so matched points give robot-to-robot transforms directly.
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
@@ -33,13 +34,16 @@ class OrbConfig:
     Attributes
     ----------
     nfeatures : int
-        Most keypoints kept (>= 0).
+        Most keypoints kept (0 to 1 000 000).
     scale_factor : float
-        Pyramid decimation ratio (> 1).
+        Pyramid decimation ratio (> 1, at most 8).
     levels : int
-        Pyramid levels (> 0).
+        Pyramid levels (1 to 32). With ``scale_factor`` and ``first_level`` they must fit
+        the image (checked by :func:`extract_features`): the smallest level keeps at least a
+        pixel and the largest (the image enlarged ``scale_factor ** first_level`` times) at
+        most :data:`gtslam.imagefile.MAX_IMAGE_PIXELS`.
     edge_threshold : int
-        Border in pixels where no keypoint is detected (> 0).
+        Border in pixels where no keypoint is detected (1 to 512).
     first_level : int
         Pyramid level of the source image (0 <= first_level <= levels - 1).
     wta_k : int
@@ -48,11 +52,15 @@ class OrbConfig:
     score_type : {"harris", "fast"}
         Keypoint ranking.
     patch_size : int
-        Side of the oriented BRIEF patch in pixels (> 0). The paper's 36 differs from OpenCV's
-        31, so OpenCV uses its seeded random test pattern: a vocabulary must be trained with the
-        same setting.
+        Side of the oriented BRIEF patch in pixels (2 to 512). The paper's 36 differs from
+        OpenCV's 31, so OpenCV uses its seeded random test pattern: a vocabulary must be trained
+        with the same setting.
     fast_threshold : int
-        FAST corner threshold (> 0).
+        FAST corner threshold (1 to 255).
+
+    The upper bounds keep OpenCV's allocations in proportion: it reserves memory for
+    ``nfeatures`` keypoints, pads every pyramid level by ``edge_threshold`` and
+    ``patch_size`` pixels on each side and keeps ``levels`` images.
     """
 
     nfeatures: int = 1000
@@ -83,21 +91,48 @@ class OrbConfig:
             self.scale_factor, int | float | np.floating | np.integer
         ):
             raise ConfigError(f"orb.scale_factor must be a number, got {self.scale_factor!r}")
+        memory = "OpenCV's memory grows with it"
         checks = (
-            (self.nfeatures >= 0, "nfeatures must be >= 0"),
-            (self.scale_factor > 1.0, "scale_factor must be > 1"),
-            (self.levels > 0, "levels must be > 0"),
-            (self.edge_threshold > 0, "edge_threshold must be > 0"),
+            (0 <= self.nfeatures <= 1_000_000, f"nfeatures must be in 0..1000000 ({memory})"),
+            (math.isfinite(self.scale_factor), "scale_factor must be finite"),
+            (1.0 < self.scale_factor <= 8.0, "scale_factor must be > 1 and <= 8"),
+            (1 <= self.levels <= 32, f"levels must be in 1..32 ({memory})"),
+            (1 <= self.edge_threshold <= 512, f"edge_threshold must be in 1..512 ({memory})"),
             (self.first_level >= 0, "first_level must be >= 0"),
             (self.first_level <= self.levels - 1, "first_level must be <= levels - 1"),
             (self.wta_k in (2, 3, 4), "wta_k must be 2, 3 or 4"),
-            (self.patch_size > 0, "patch_size must be > 0"),
-            (self.fast_threshold > 0, "fast_threshold must be > 0"),
+            (2 <= self.patch_size <= 512, f"patch_size must be in 2..512 ({memory})"),
+            (
+                1 <= self.fast_threshold <= 255,
+                "fast_threshold must be in 1..255 (intensities differ by at most 255)",
+            ),
             (self.score_type in _SCORE_TYPES, 'score_type must be "harris" or "fast"'),
         )
         for ok, message in checks:
             if not ok:
                 raise ConfigError(f"orb.{message}, got {self}")
+
+    def pyramid_problem(self, width: int, height: int) -> str | None:
+        """Why the image pyramid does not fit a ``width`` x ``height`` image (its smallest
+        level under a pixel, its largest over :data:`gtslam.imagefile.MAX_IMAGE_PIXELS`), or
+        ``None``."""
+        from gtslam.imagefile import MAX_IMAGE_PIXELS
+
+        shrink = float(self.scale_factor) ** (self.levels - 1 - self.first_level)
+        if min(width, height) / shrink < 1.0:
+            return (
+                f"orb.levels = {self.levels} with orb.scale_factor = {self.scale_factor:g} and "
+                f"orb.first_level = {self.first_level} shrink a {width}x{height} image below a "
+                "pixel at the top of the pyramid; use fewer levels or a smaller scale factor"
+            )
+        enlarged = width * height * float(self.scale_factor) ** (2 * self.first_level)
+        if enlarged > MAX_IMAGE_PIXELS:
+            return (
+                f"orb.first_level = {self.first_level} with orb.scale_factor = "
+                f"{self.scale_factor:g} enlarges a {width}x{height} image to {enlarged:.3g} "
+                f"pixels, more than the {MAX_IMAGE_PIXELS} gtslam allows"
+            )
+        return None
 
     def create(self) -> Any:
         """A new ``cv2.ORB`` with these parameters."""
@@ -216,8 +251,13 @@ def extract_features(
         The image is not a uint8 array.
     ValueError
         The image shape is not (H, W) or (H, W, 3), or its size differs from the camera's.
+    ConfigError
+        ``orb``'s pyramid does not fit the image (:meth:`OrbConfig.pyramid_problem`).
     """
     gray = _gray(image, camera)
+    problem = orb.pyramid_problem(camera.width, camera.height)
+    if problem is not None:
+        raise ConfigError(problem)
     keypoints, descriptors = _detector(orb).detectAndCompute(gray, None)
     # KeyPoint.convert reads every point in C++ (0.04 ms against 0.6 ms for a Python loop).
     pixels = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float64).reshape(-1, 2)
