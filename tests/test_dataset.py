@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from gtslam import Camera, Dataset, DatasetError, Frame
+from gtslam import Camera, Dataset, DatasetError, Frame, OutputError
 from gtslam.camera import R_CO
 from gtslam.layout import format_pose, parse_pose
 from hypothesis import given
@@ -87,7 +87,9 @@ def test_write_consumes_images_one_at_a_time(tmp_path: Path, rng: np.random.Gene
     def frames() -> Iterator[tuple[Image, tuple[float, float, float]]]:
         for index, (image, _) in enumerate(random_frames(rng, 5)):
             if index > 0:  # the previous image is on disk before the next one is asked for
-                assert (root / "session_3" / f"{index - 1:06d}.png").is_file()
+                # (in the new folder that takes the name `data` once the dataset is complete)
+                written = tmp_path.glob(f".data.new.*/session_3/{index - 1:06d}.png")
+                assert len(list(written)) == 1
             yield image, (0.1 * index, 0.0, 0.0)
 
     dataset = Dataset.write(root, make_camera(), iter([(3, frames())]))
@@ -387,18 +389,22 @@ def test_write_refuses_a_non_empty_directory(
     with pytest.raises(FileExistsError, match="is not empty; pass overwrite=True"):
         Dataset.write(root, make_camera(), content.items())
     assert sorted(p.name for p in root.iterdir()) == ["notes.txt"]
+    # A folder holding files gtslam did not write is refused even with overwrite (issue 22).
+    with pytest.raises(OutputError, match="is not an output of gtslam dataset"):
+        Dataset.write(root, make_camera(), content.items(), overwrite=True)
+    assert keep.read_text() == "mine"
 
-    Dataset.write(root, make_camera(), content.items(), overwrite=True)
+    keep.unlink()
+    Dataset.write(root, make_camera(), content.items())
     replaced = Dataset.write(root, make_camera(), [(7, content[2])], overwrite=True)
-    assert [s.session for s in replaced.sessions] == [7]  # no stale path files survive
+    assert [s.session for s in replaced.sessions] == [7]  # replaced whole: nothing stale
     assert sorted(p.name for p in root.iterdir()) == [
+        ".gtslam-output.json",
         "camera_matrix.txt",
         "camera_pose.txt",
-        "notes.txt",
         "path7_meters.txt",
         "session_7",
     ]
-    assert keep.read_text() == "mine"
 
 
 def test_write_copies_the_vocabulary(

@@ -15,6 +15,7 @@ from fake_hub import FakeHub
 from gtslam import Camera, Dataset, DatasetError, FetchError
 from gtslam.cli import main
 from gtslam.fetch import REPO_ID, fetch_dataset
+from gtslam.outputs import MANIFEST
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 WIDTH, HEIGHT = 32, 24
@@ -48,7 +49,9 @@ def source(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
         for number, count in ((0, 3), (1, 2))
     ]
     root = tmp_path_factory.mktemp("repo") / "data"
-    return Dataset.write(root, tiny_camera(), sessions, vocabulary=vocabulary)
+    dataset = Dataset.write(root, tiny_camera(), sessions, vocabulary=vocabulary)
+    (root / MANIFEST).unlink()  # a Hub repository holds the layout, not gtslam's output manifest
+    return dataset
 
 
 def repository(dataset: Dataset) -> dict[str, bytes]:

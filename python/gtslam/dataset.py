@@ -3,13 +3,20 @@
 The layout (method.md §1, described in :mod:`gtslam.layout`) is one path file
 ``path{K}_meters.txt`` per session ``K`` listing image paths and robot poses, plus
 ``camera_matrix.txt``, ``camera_pose.txt`` and optionally ``vocabulary.bow``. Opening a dataset
-reads and checks every text file and that every image exists; images are decoded only when
+reads and checks every text file and that every image exists, and reads the first image's
+header (its size becomes the dataset's, :mod:`gtslam.imagefile`); images are decoded only when
 :meth:`Frame.image` is called, so a dataset never sits in memory.
+
+Every file a dataset names must lie inside its folder, symbolic links resolved (unless opened
+with ``allow_outside=True``, ``--allow-outside`` on the command line): a path file cannot make
+gtslam read, or tell whether there is, a file elsewhere.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import os
 import shutil
 from collections.abc import Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -21,7 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.camera import R_CO, Camera
-from gtslam.errors import DatasetError
+from gtslam.errors import DatasetError, printable
+from gtslam.imagefile import NATIVE_KIND, check_pixels, load_image, read_header
 from gtslam.layout import (
     CAMERA_MATRIX_FILE,
     CAMERA_POSE_FILE,
@@ -36,8 +44,11 @@ from gtslam.layout import (
     rigid_problem,
     select_sessions,
 )
+from gtslam.outputs import OutputFolder
 
 __all__ = ["Dataset", "Frame", "Session"]
+
+log = logging.getLogger(__name__)
 
 #: Largest angle [deg] between the optical axis and straight down for which ``T_RC`` counts as
 #: a downward-facing camera in a convention (the two conventions' axes are 90° apart).
@@ -55,8 +66,10 @@ class Frame:
     ``session`` is the session number ``K`` of ``path{K}_meters.txt``, ``index`` the frame's
     position in its session after dropping unreliable (``*``) poses, ``image_path`` the absolute
     image path and ``pose`` the robot's ``(x, y, theta)`` in the world [m, m, rad].
-    ``source`` names where the frame is listed (``file:line``) and ``image_size`` is the
-    ``(width, height)`` that :meth:`image` enforces (``None``: any size).
+    ``source`` names where the frame is listed (``file:line``), ``image_size`` is the
+    ``(width, height)`` that :meth:`image` enforces (``None``: any size up to
+    :data:`gtslam.imagefile.MAX_IMAGE_PIXELS`) and ``image_kind`` the
+    :attr:`~gtslam.imagefile.ImageHeader.kind` it enforces (``None``: any).
     """
 
     session: int
@@ -65,31 +78,16 @@ class Frame:
     pose: Pose
     source: str = field(default="", compare=False)
     image_size: tuple[int, int] | None = field(default=None, compare=False)
+    image_kind: str | None = field(default=None, compare=False)
 
     def image(self) -> NDArray[np.uint8]:
-        """Decode the image as BGR uint8 ``(H, W, 3)``.
+        """Decode the image as BGR uint8 ``(H, W, 3)`` (:func:`gtslam.imagefile.load_image`).
 
-        Raises :class:`DatasetError` if the file is missing, cannot be decoded, or does not
-        have the dataset's image size.
+        Raises :class:`DatasetError` if the file is missing, not a complete PNG or JPEG
+        image, or does not have the dataset's image size or kind (checked before decoding).
         """
         listed = f" (listed at {self.source})" if self.source else ""
-        if not self.image_path.is_file():
-            raise DatasetError(f"{self.image_path}: image file does not exist{listed}")
-        import cv2
-
-        decoded = cv2.imread(str(self.image_path), cv2.IMREAD_COLOR)
-        if decoded is None:
-            raise DatasetError(
-                f"{self.image_path}: cannot decode the image (corrupt or not an image){listed}"
-            )
-        image = np.asarray(decoded, dtype=np.uint8)
-        size = (image.shape[1], image.shape[0])
-        if self.image_size is not None and size != self.image_size:
-            raise DatasetError(
-                f"{self.image_path}: the image is {size[0]}x{size[1]} pixels but the dataset's "
-                f"images are {self.image_size[0]}x{self.image_size[1]}{listed}"
-            )
-        return image
+        return load_image(self.image_path, self.image_size, self.image_kind, listed)
 
 
 @dataclass(frozen=True, slots=True)
@@ -138,6 +136,7 @@ class Dataset:
         path: StrPath,
         camera_frame: CameraFrame = "body",
         sessions: Collection[int] | None = None,
+        allow_outside: bool = False,
     ) -> Dataset:
         """Open the dataset in directory ``path``.
 
@@ -153,13 +152,19 @@ class Dataset:
             The file is checked to look down at the floor in the chosen convention.
         sessions
             Session numbers to load (default: every path file).
+        allow_outside
+            Read files the dataset names outside its folder (an absolute image path, one that
+            climbs out with ``..``, a symbolic link pointing out); refused by default.
 
         Raises
         ------
         DatasetError
-            For a missing or malformed file, naming the file and line; the images are checked
-            to exist here and decoded (and size-checked) by :meth:`Frame.image` or
-            :meth:`verify`. Every session must keep at least one frame.
+            For a missing or malformed file, naming the file and line, and for a file outside
+            the folder; the images are checked to exist here, the first one's header is read
+            (its size sets the dataset's; it must not exceed
+            :data:`~gtslam.imagefile.MAX_IMAGE_PIXELS` and must contain the principal point),
+            and the images are decoded (and checked) by :meth:`Frame.image` or :meth:`verify`.
+            Every session must keep at least one frame.
         """
         if camera_frame not in ("body", "optical"):
             raise ValueError(f"camera_frame must be 'body' or 'optical', got {camera_frame!r}")
@@ -172,17 +177,46 @@ class Dataset:
         if not path_files:
             raise DatasetError(f"{root}: no session path files (path{{K}}_meters.txt)")
         path_files = select_sessions(root, path_files, sessions)
-        K = _read_intrinsics(root / CAMERA_MATRIX_FILE)
-        T_RC = _read_mounting(root / CAMERA_POSE_FILE, camera_frame)
+        inside = _Inside(root, allow_outside)
+        for file in path_files.values():
+            inside.check(file)
+        K = _read_intrinsics(inside.check(root / CAMERA_MATRIX_FILE))
+        T_RC = _read_mounting(inside.check(root / CAMERA_POSE_FILE), camera_frame)
 
-        listed = {number: _listed_frames(root, number, file) for number, file in path_files.items()}
-        first = next(iter(listed.values()))[0].image()
-        size = (first.shape[1], first.shape[0])
+        listed = {
+            number: _listed_frames(inside, number, file) for number, file in path_files.items()
+        }
+        first = next(iter(listed.values()))[0]
+        where = f" (listed at {first.source})"
+        header = read_header(first.image_path, where)
+        check_pixels(first.image_path, header, where)
+        size, kind = (header.width, header.height), header.kind
+        if not (0 < K[0, 2] < size[0] and 0 < K[1, 2] < size[1]):
+            raise DatasetError(
+                f"{first.image_path}: the image is {size[0]}x{size[1]} pixels, so it does not "
+                f"contain the principal point ({K[0, 2]:g}, {K[1, 2]:g}) of "
+                f"{root / CAMERA_MATRIX_FILE}; the images and the camera do not belong together"
+                f"{where}"
+            )
+        if kind != NATIVE_KIND:
+            log.warning(
+                "%s: the images are %s (%s); gtslam decodes them as %s BGR",
+                printable(str(root)),
+                kind,
+                printable(first.image_path.name),
+                NATIVE_KIND,
+            )
         loaded = tuple(
-            Session(number, tuple(replace(f, image_size=size) for f in frames), path_files[number])
+            Session(
+                number,
+                tuple(replace(f, image_size=size, image_kind=kind) for f in frames),
+                path_files[number],
+            )
             for number, frames in listed.items()
         )
         vocabulary = root / VOCABULARY_FILE
+        if vocabulary.is_file() or vocabulary.is_symlink():
+            inside.check(vocabulary)
         return cls(
             root, Camera(K, T_RC, *size), loaded, vocabulary if vocabulary.is_file() else None
         )
@@ -203,7 +237,9 @@ class Dataset:
         Parameters
         ----------
         path
-            The directory to create. A non-empty directory is refused unless ``overwrite``.
+            The directory to write (:class:`gtslam.outputs.OutputFolder`): missing or empty,
+            or, with ``overwrite``, holding a dataset written by gtslam and nothing else. The
+            dataset is written into a new folder that takes the name ``path`` when complete.
         camera
             The camera; its ``T_RC`` must be in the body convention and look down.
         sessions
@@ -215,9 +251,7 @@ class Dataset:
         image_format
             ``"png"`` (lossless, the default) or ``"jpg"``.
         overwrite
-            Write into a non-empty directory, first deleting the files of a previous dataset
-            there (path files, camera files, ``vocabulary.bow``, ``session_*`` directories);
-            other files are kept.
+            Replace a dataset that gtslam wrote in ``path`` (whole: nothing of it is kept).
         vocabulary
             A vocabulary file to copy in as ``vocabulary.bow``.
 
@@ -225,35 +259,35 @@ class Dataset:
         ------
         ValueError
             For an invalid camera, session number, image or pose, an empty session or no
-            session; the directory then holds what was written up to that point.
-        FileExistsError
-            If ``path`` is a non-empty directory and ``overwrite`` is false.
+            session; ``path`` is then left as it was.
+        OutputError
+            ``path`` is not empty and ``overwrite`` is false, or holds files gtslam did not
+            write there (a ``FileExistsError`` too).
         """
         if image_format not in ("png", "jpg"):
             raise ValueError(f"image_format must be 'png' or 'jpg', got {image_format!r}")
         problem = _mounting_problem(camera.T_RC, "body")
         if problem is not None:
             raise ValueError(f"camera.T_RC: {problem}")
-        root = Path(path)
-        vocabulary_target = root / VOCABULARY_FILE
-        copy_vocabulary = vocabulary is not None and not _same_file(vocabulary, vocabulary_target)
+        output = OutputFolder(path, "dataset", overwrite, "overwrite=True")
         if vocabulary is not None and not Path(vocabulary).is_file():
             raise FileNotFoundError(f"vocabulary file {vocabulary} does not exist")
-        _prepare_directory(root, overwrite, keep_vocabulary=vocabulary is not None)
-
-        (root / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
-        (root / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
-        written: set[int] = set()
-        for number, frames in sessions:
-            if not isinstance(number, int | np.integer) or number < 0 or number in written:
-                raise ValueError(f"session numbers must be distinct integers >= 0, got {number!r}")
-            written.add(int(number))
-            _write_session(root, int(number), frames, camera, image_format)
-        if not written:
-            raise ValueError("no sessions to write")
-        if vocabulary is not None and copy_vocabulary:
-            shutil.copyfile(vocabulary, vocabulary_target)
-        return cls.open(root)
+        with output as root:
+            (root / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
+            (root / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
+            written: set[int] = set()
+            for number, frames in sessions:
+                if not isinstance(number, int | np.integer) or number < 0 or number in written:
+                    raise ValueError(
+                        f"session numbers must be distinct integers >= 0, got {number!r}"
+                    )
+                written.add(int(number))
+                _write_session(root, int(number), frames, camera, image_format)
+            if not written:
+                raise ValueError("no sessions to write")
+            if vocabulary is not None:
+                shutil.copyfile(vocabulary, root / VOCABULARY_FILE)
+        return cls.open(output.path)
 
     def session(self, number: int) -> Session:
         """The session numbered ``number`` (the ``K`` of ``path{K}_meters.txt``)."""
@@ -327,14 +361,44 @@ def _count(number: int, noun: str) -> str:
     return f"{number} {noun}{'' if number == 1 else 's'}"
 
 
-def _listed_frames(root: Path, number: int, path_file: Path) -> list[Frame]:
-    """The frames that a path file lists, each image checked to exist (size not yet known)."""
+class _Inside:
+    """Keeps the files a dataset names inside its folder ``root`` (resolved), unless
+    ``allowed``: checked on the names first, so that nothing outside is even looked at."""
+
+    def __init__(self, root: Path, allowed: bool) -> None:
+        self.root = root
+        self.allowed = allowed
+
+    def check(self, path: Path, name: str | None = None, where: str | None = None) -> Path:
+        """``path`` (``root / name``), unless it lies outside ``root``; ``where`` is the
+        ``file:line`` naming it, for the message."""
+        if self.allowed:
+            return path
+        name = str(path.relative_to(self.root)) if name is None else name
+        if os.path.isabs(name) or os.path.normpath(name).split(os.sep)[0] == os.pardir:
+            problem = "lies outside the dataset folder"
+        elif not path.resolve().is_relative_to(self.root):
+            problem = "leads out of the dataset folder through a symbolic link"
+        else:
+            return path
+        what = f"{where}: image {name}" if where else str(path)
+        raise DatasetError(
+            f"{what} {problem} {self.root}; files outside a dataset's folder are read only "
+            "when allowed (gtslam --allow-outside, Dataset.open(..., allow_outside=True))"
+        )
+
+
+def _listed_frames(inside: _Inside, number: int, path_file: Path) -> list[Frame]:
+    """The frames that a path file lists, each image checked to lie inside the dataset and
+    exist as a regular file (size not yet known)."""
     frames = []
     for index, entry in enumerate(read_path_file(path_file)):
-        image_path = root / entry.image
+        where = f"{path_file}:{entry.line}"
+        image_path = inside.check(inside.root / entry.image, entry.image, where)
         if not image_path.is_file():
-            raise DatasetError(f"{path_file}:{entry.line}: image {entry.image} does not exist")
-        frames.append(Frame(number, index, image_path, entry.pose, f"{path_file}:{entry.line}"))
+            problem = "is not a regular file" if image_path.exists() else "does not exist"
+            raise DatasetError(f"{where}: image {entry.image} {problem}")
+        frames.append(Frame(number, index, image_path, entry.pose, where))
     return frames
 
 
@@ -408,30 +472,6 @@ def _mounting_problem(T_RC: NDArray[np.float64], camera_frame: CameraFrame) -> s
 def _tilt_deg(axis: NDArray[np.float64]) -> float:
     """Angle between a unit direction in the robot frame and straight down [deg]."""
     return math.degrees(math.acos(max(-1.0, min(1.0, -float(axis[2])))))
-
-
-def _same_file(a: StrPath, b: Path) -> bool:
-    return b.exists() and Path(a).resolve() == b.resolve()
-
-
-def _prepare_directory(root: Path, overwrite: bool, keep_vocabulary: bool) -> None:
-    """Create ``root``; refuse a non-empty one unless ``overwrite``, then clear the old layout."""
-    if root.exists() and not root.is_dir():
-        raise NotADirectoryError(f"{root} exists and is not a directory")
-    if root.is_dir() and any(root.iterdir()):
-        if not overwrite:
-            raise FileExistsError(
-                f"{root} is not empty; pass overwrite=True to replace the dataset in it"
-            )
-        old = [*root.glob("path*_meters.txt"), root / CAMERA_MATRIX_FILE, root / CAMERA_POSE_FILE]
-        if not keep_vocabulary:
-            old.append(root / VOCABULARY_FILE)
-        for file in old:
-            file.unlink(missing_ok=True)
-        for directory in root.glob("session_*"):
-            if directory.is_dir():
-                shutil.rmtree(directory)
-    root.mkdir(parents=True, exist_ok=True)
 
 
 def _write_session(

@@ -12,8 +12,10 @@ Every malformed case raises :class:`~gtslam.errors.DatasetError` with a ``file:l
 
 from __future__ import annotations
 
+import errno
 import math
 import re
+import stat
 from collections.abc import Collection
 from pathlib import Path
 from typing import NamedTuple
@@ -51,14 +53,30 @@ def path_file_name(session: int) -> str:
     return f"path{session}_meters.txt"
 
 
+#: Largest session number (sessions are 64-bit signed integers in a map file).
+MAX_SESSION = 2**63 - 1
+
+
 def find_path_files(root: Path) -> dict[int, Path]:
-    """The path files directly in ``root``, keyed and sorted by session number."""
+    """The path files directly in ``root``, keyed and sorted by session number.
+
+    A name of the form ``path{K}_meters.txt`` that is not a readable regular file (a folder,
+    a dangling symbolic link or a loop of them) is an error, not a session to skip.
+    """
     found: dict[int, Path] = {}
     for candidate in sorted(root.glob("path*_meters.txt")):
         match = PATH_FILE.fullmatch(candidate.name)
-        if match is None or not candidate.is_file():
+        if match is None:
             continue
+        problem = file_problem(candidate)
+        if problem is not None:
+            raise DatasetError(f"{candidate}: the session's path file {problem}")
         session = int(match.group(1))
+        if session > MAX_SESSION:
+            raise DatasetError(
+                f"{candidate}: session number {session} is beyond {MAX_SESSION}, the largest a "
+                "map holds"
+            )
         if session in found:
             raise DatasetError(
                 f"{candidate}: session {session} has two path files, "
@@ -146,10 +164,28 @@ def rigid_problem(matrix: NDArray[np.float64]) -> str | None:
     return None
 
 
+def file_problem(path: Path) -> str | None:
+    """Why ``path`` is not a regular file to read (following symbolic links), or ``None``."""
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        return "is a dangling symbolic link" if path.is_symlink() else "does not exist"
+    except OSError as error:
+        if error.errno == errno.ELOOP:
+            return "is a loop of symbolic links"
+        return f"cannot be read ({error.strerror})"
+    if stat.S_ISDIR(mode):
+        return "is a folder"
+    return None if stat.S_ISREG(mode) else "is not a regular file"
+
+
 def read_matrix(path: Path, shape: tuple[int, int]) -> NDArray[np.float64]:
     """Read a whitespace-separated matrix of ``shape`` from a text file (blank lines ignored)."""
-    if not path.is_file():
+    problem = file_problem(path)
+    if problem == "does not exist":
         raise DatasetError(f"{path}: missing camera file")
+    if problem is not None:
+        raise DatasetError(f"{path}: the camera file {problem}")
     rows, columns = shape
     numbered = [
         (number, text)
