@@ -4,7 +4,8 @@ the run's files (``gtslam run``).
 :func:`run_dataset` passes the ground-truth pose of each session's first frame as a prior
 (variance ``config.session.prior_variance``) and snapshots each session's estimates when it
 ends (the paper's metric); :func:`write_outputs` writes ``poses.csv``, ``poses_final.csv``,
-``poses_s{K}.tum``, ``loops.csv``, ``times.csv`` and ``config.toml``.
+``poses_s{K}.tum``, ``loops.csv``, ``times.csv``, ``frames.csv`` (each frame's odometry outcome,
+so every fallback is recorded, and KLD score) and ``config.toml``.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ from __future__ import annotations
 import csv
 import logging
 import math
-from collections.abc import Collection, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
@@ -23,10 +24,10 @@ from numpy.typing import NDArray
 from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
 from gtslam.errors import DatasetError, MapError
-from gtslam.place import Vocabulary
+from gtslam.place import Vocabulary, training_problem
 from gtslam.slam import FrameInput, FrameRecord, LoopRecord, Slam
 
-__all__ = ["RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
+__all__ = ["FRAME_COLUMNS", "RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
 
 log = logging.getLogger(__name__)
 
@@ -46,6 +47,8 @@ LOOP_COLUMNS = (
     "accepted",
     "reason",
 )
+#: ``frames.csv``: each frame's odometry outcome and KLD score (empty where not computed).
+FRAME_COLUMNS = ("session", "frame", "odometry", "kld")
 TIME_COLUMNS = (
     "session",
     "frame",
@@ -77,20 +80,21 @@ def run_dataset(
     config: Config,
     vocabulary: Vocabulary | None,
     progress: bool = True,
-    sessions: Collection[int] | None = None,
+    sessions: Sequence[int] | None = None,
     map_path: str | PathLike[str] | None = None,
     commit_every: int = 1,
 ) -> RunResult:
     """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar).
 
-    ``sessions`` chooses which of the dataset's session numbers to feed (default: all).
-    With ``map_path`` the run creates that map file, or continues it when it exists (its
-    configuration and camera must equal ``config`` and the dataset's; its own vocabulary is
-    used): sessions already complete in the map are refused, and the map's last session, when
-    chosen again, resumes from its first unstored frame (after a crash). The result then
-    covers every session the map holds. ``commit_every`` frames are written to the map per
-    transaction (see :meth:`Slam.create`). Each next image is loaded and its ORB features
-    extracted on a worker thread while the current one is inserted (:meth:`Slam.insert_frames`).
+    ``sessions`` chooses which of the dataset's session numbers to feed, in that order
+    (default: all, in the dataset's order). With ``map_path`` the run creates that map file,
+    or continues it when it exists (its configuration and camera must equal ``config`` and the
+    dataset's; its own vocabulary is used): sessions already complete in the map are refused,
+    and the map's last session, when chosen again (first), resumes from its first unstored
+    frame (after a crash). The result then covers every session the map holds.
+    ``commit_every`` frames are written to the map per transaction (see :meth:`Slam.create`).
+    Each next image is loaded and its ORB features extracted on a worker thread while the
+    current one is inserted (:meth:`Slam.insert_frames`).
 
     Raises
     ------
@@ -113,9 +117,14 @@ def run_dataset(
         snapshots = slam.restored_snapshots
         stored = {key: len(value) for key, value in slam.poses().items()}
         last = next(reversed(stored), None)
-        for session in chosen:
-            if session.session in stored and session.session != last:
-                raise MapError(f"session {session.session} is already in map {map_path}")
+        for position, session in enumerate(chosen):
+            if session.session in stored and (session.session != last or position > 0):
+                held = ", ".join(f"{k} ({n} frames)" for k, n in stored.items())
+                raise MapError(
+                    f"session {session.session} is already in map {map_path}, which holds "
+                    f"sessions {held}; feed sessions it does not hold (the last one, "
+                    f"{last}, may be continued first)"
+                )
         total = sum(len(s) - stored.get(s.session, 0) for s in chosen)
         with tqdm(total=total, desc=config.method, unit="frame", disable=not progress) as bar:
             for session in chosen:
@@ -135,14 +144,16 @@ def run_dataset(
         return RunResult(config, snapshots, slam.poses(), slam.loop_closures(), frames, frame_index)
 
 
-def _chosen_sessions(dataset: Dataset, sessions: Collection[int] | None) -> list[Session]:
+def _chosen_sessions(dataset: Dataset, sessions: Sequence[int] | None) -> list[Session]:
     if sessions is None:
         return list(dataset.sessions)
     numbers = [s.session for s in dataset.sessions]
     unknown = sorted(set(sessions) - set(numbers))
     if unknown:
         raise DatasetError(f"{dataset.root} has no session {unknown} (it has {numbers})")
-    return [s for s in dataset.sessions if s.session in sessions]
+    if len(set(sessions)) != len(sessions):
+        raise ValueError(f"sessions must be distinct, got {list(sessions)}")
+    return [dataset.session(number) for number in sessions]
 
 
 def dataset_vocabulary(
@@ -152,7 +163,9 @@ def dataset_vocabulary(
     progress: bool = True,
 ) -> Vocabulary | None:
     """The vocabulary of a run: ``path``, else the dataset's ``vocabulary.bow``, else one trained
-    now from the first session's images (``config.vocabulary``); ``None`` for ``odometry``."""
+    now from the first session's images (``config.vocabulary``); ``None`` for ``odometry``, and
+    when the first session is too small or featureless to train one (the :class:`Slam` then
+    trains one from its frames once they allow, :meth:`Slam.new_session`)."""
     from tqdm import tqdm
 
     from gtslam.features import extract_features
@@ -179,6 +192,10 @@ def dataset_vocabulary(
         ).descriptors
         for frame in tqdm(first, desc="vocabulary", unit="image", disable=not progress)
     ]
+    problem = training_problem(descriptors)
+    if problem is not None:  # the Slam trains one once its frames allow
+        log.warning("no vocabulary from session %d (%s)", first.session, problem)
+        return None
     return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
 
 
@@ -236,6 +253,14 @@ def write_outputs(out: Path, result: RunResult) -> None:
                 loop.reason,
             )
             for loop in result.loops
+        ),
+    )
+    write_csv(
+        out / "frames.csv",
+        FRAME_COLUMNS,
+        (
+            (*where[r.frame], r.odometry, "" if math.isnan(r.kld) else repr(r.kld))
+            for r in result.frames
         ),
     )
     write_csv(

@@ -44,7 +44,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--window", type=positive, default=500, help="frames per window")
     parser.add_argument("--map", metavar="MAP.db", help="also write the long run to this map file")
-    parser.add_argument("--out", default="gtslam-bench", help="output directory")
+    parser.add_argument(
+        "--out",
+        default="gtslam-bench",
+        help="output directory (a previous bench output there is replaced; other files are "
+        "refused)",
+    )
     parser.add_argument("--check", action="store_true", help="exit 1 when a target is missed")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
     parser.set_defaults(run=run)
@@ -52,12 +57,11 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 def run(args: argparse.Namespace) -> int:
     """Run the long run and the comparison, write the outputs, print the targets."""
-    from pathlib import Path
-
     from gtslam.config import Config
     from gtslam.longrun import LongRunScenario, run_comparison, run_long, summarise
     from gtslam.longrun.measure import train_vocabulary
     from gtslam.longrun.report import markdown, write_outputs
+    from gtslam.outputs import OutputFolder
 
     if args.frames == 0 and args.compare_frames == 0:
         log.error("nothing to do: --frames and --compare-frames are both 0")
@@ -76,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as error:
         log.error("%s", error)
         return 2
+    output = OutputFolder(args.out, "bench", overwrite=True)  # refuse a foreign folder before work
     config = Config.for_profile(args.profile, args.method)
     scenario = long_scenario or compare_scenario
     assert scenario is not None
@@ -92,9 +97,9 @@ def run(args: argparse.Namespace) -> int:
         configs = {"default": Config.default(args.method), "paper": Config.paper(args.method)}
         comparison = run_comparison(compare_scenario, configs, vocabulary, progress)
     document = summarise(long, comparison, args.window)
-    out = Path(args.out)
-    write_outputs(out, document, long, comparison)
+    with output as folder:
+        write_outputs(folder, document, long, comparison)
     print(markdown(document), end="")
-    log.info("wrote %s", out / "bench.md")
+    log.info("wrote %s", output.path / "bench.md")
     missed = [name for name, t in document["targets"].items() if not t["met"]]
     return 1 if args.check and missed else 0

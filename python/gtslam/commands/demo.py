@@ -1,6 +1,7 @@
 """``gtslam demo [--out DIR]``: render the small synthetic preset and evaluate every method.
 
-The dataset goes to ``DIR/data`` (reused when it exists) and the report to ``DIR/report``;
+The dataset goes to ``DIR/data`` (reused when it exists) and the report to ``DIR/report``,
+which replaces the demo's previous report (a ``DIR/report`` holding other files is refused);
 on a 2-core machine the whole demo takes a few minutes.
 """
 
@@ -40,15 +41,18 @@ def run(args: argparse.Namespace) -> int:
     from gtslam.commands.evaluate import options_from
     from gtslam.commands.run import METHOD_CHOICES
     from gtslam.evaluation.pipeline import evaluate
+    from gtslam.outputs import OutputFolder
     from gtslam.synthetic import generate_dataset
 
     start = perf_counter()
     root = Path(args.out)
     data = root / "data"
+    OutputFolder(root / "report", "evaluate", overwrite=True)  # refuse a foreign folder before work
     if data.exists():
         log.info("using the dataset in %s", data)
     else:
         generate_dataset(data, "small", seed=args.seed, progress=not args.no_progress)
-    report = evaluate(data, root / "report", options_from(args, METHOD_CHOICES))
+    options = options_from(args, METHOD_CHOICES)
+    report = evaluate(data, root / "report", options, overwrite=True)
     log.info("demo finished in %.0f s: open %s", perf_counter() - start, report)
     return 0

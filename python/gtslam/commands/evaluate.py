@@ -13,7 +13,7 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
-from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, positive
+from gtslam.commands.run import METHOD_CHOICES, PROFILE_CHOICES, add_output_options, positive
 
 if TYPE_CHECKING:
     from gtslam.evaluation.pipeline import EvaluationOptions
@@ -103,6 +103,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="parameter profile; both names results <method>@<profile> (default: default)",
     )
     parser.add_argument("--out", required=True, metavar="REPORT", help="report directory")
+    add_output_options(parser)
     add_options(parser)
     parser.set_defaults(run=run)
 
@@ -126,7 +127,15 @@ def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> Evaluati
 def run(args: argparse.Namespace) -> int:
     """Evaluate and write the report."""
     from gtslam.evaluation.pipeline import evaluate
+    from gtslam.outputs import OutputFolder
 
-    report = evaluate(args.dataset, args.out, options_from(args, args.methods))
+    OutputFolder(args.out, "evaluate", args.overwrite, "--overwrite")  # refuse before any work
+    report = evaluate(
+        args.dataset,
+        args.out,
+        options_from(args, args.methods),
+        overwrite=args.overwrite,
+        allow_outside=args.allow_outside,
+    )
     log.info("wrote %s", report)
     return 0

@@ -3,13 +3,17 @@
 Feeds the sessions as the paper's driver does (method.md §6.1): a ground-truth prior on each
 session's first frame, and a snapshot of each session's estimates when it ends. Writes
 ``poses.csv`` (the snapshots), ``poses_final.csv`` (after the last session), ``poses_s{K}.tum``
-per session, ``loops.csv``, ``times.csv`` and ``config.toml`` to DIR.
+per session, ``loops.csv``, ``times.csv``, ``frames.csv`` (each frame's odometry outcome,
+fallbacks included) and ``config.toml`` to DIR, a new folder (or, with ``--overwrite``, a
+previous ``gtslam run`` output, replaced whole), and prints a one-line summary.
 
-``--sessions 0,1`` feeds only those sessions; ``--map MAP.db`` keeps the map in a file
-(:mod:`gtslam.mapstore`) and continues it on the next run, so ``--sessions 0,1 --map m.db``
-then ``--sessions 2 --map m.db`` ends with the poses of ``--sessions 0,1,2``;
-``--commit-every N`` writes the map's frames N per transaction (a kill loses at most the N - 1
-buffered frames and the frame in flight; the next run continues from the first unstored one).
+``--sessions 0,1`` feeds only those sessions, in that order; ``--map MAP.db`` keeps the map in
+a file (:mod:`gtslam.mapstore`) and continues it on the next run, so ``--sessions 0,1 --map
+m.db`` then ``--sessions 2 --map m.db`` ends with the poses of ``--sessions 0,1,2``;
+``--resume`` continues a map with the chosen sessions it does not hold yet, its unfinished
+last session first (the same command again after a crash); ``--commit-every N`` writes the
+map's frames N per transaction (a kill loses at most the N - 1 buffered frames and the frame
+in flight; the next run continues from the first unstored one).
 """
 
 from __future__ import annotations
@@ -19,9 +23,12 @@ import logging
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from collections.abc import Sequence
+
     from gtslam.config import Config
     from gtslam.dataset import Dataset
     from gtslam.place import Vocabulary
+    from gtslam.runner import RunResult
 
 log = logging.getLogger(__name__)
 
@@ -80,44 +87,160 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument(
         "--sessions",
-        type=_session_list,
+        type=session_list,
         metavar="K,L,...",
-        help="feed only these dataset sessions (default: all)",
+        help="feed only these dataset sessions, in this order (default: all)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="with --map: feed only the chosen sessions the map does not hold yet, its "
+        "unfinished last session first (rerun the same command after a crash)",
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    add_output_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
+
+
+def add_output_options(parser: argparse.ArgumentParser) -> None:
+    """``--overwrite`` and ``--allow-outside``, shared by the commands that read a dataset and
+    write a folder."""
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a previous output of this command in the output directory (a folder "
+        "holding other files is refused all the same)",
+    )
+    parser.add_argument(
+        "--allow-outside",
+        action="store_true",
+        help="read files the dataset names outside its folder (absolute image paths, '..', "
+        "symbolic links leading out); refused by default",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the method and write its outputs."""
     from pathlib import Path
+    from time import perf_counter
 
+    from gtslam.commands import echo
     from gtslam.dataset import Dataset
+    from gtslam.outputs import OutputFolder
     from gtslam.runner import run_dataset, write_outputs
 
+    start = perf_counter()
     config = resolve_config(args)
     if config is None:
         return 2
-    if args.commit_every != 1 and args.map is None:
-        log.error("--commit-every needs --map")
+    for needed, flag in ((args.commit_every != 1, "--commit-every"), (args.resume, "--resume")):
+        if needed and args.map is None:
+            log.error("%s needs --map", flag)
+            return 2
+    if args.vocabulary is not None and config.method == "odometry":
+        log.error("--vocabulary is not used by the odometry method (it closes no loops); drop it")
         return 2
-    dataset = Dataset.open(args.dataset)
+    output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
+    dataset = Dataset.open(args.dataset, allow_outside=args.allow_outside)
     continuing = args.map is not None and Path(args.map).exists()
+    sessions = args.sessions
+    if continuing:
+        if args.vocabulary is not None:
+            log.error(
+                "--vocabulary cannot change the vocabulary of a map that exists (%s keeps its "
+                "own); drop --vocabulary, or start a new map with another --map path",
+                args.map,
+            )
+            return 2
+        sessions = continuation(args.map, config, dataset, sessions, args.resume)
     vocabulary = None if continuing else _vocabulary(args, dataset, config)
     result = run_dataset(
         dataset,
         config,
         vocabulary,
         progress=not args.no_progress,
-        sessions=args.sessions,
+        sessions=sessions,
         map_path=args.map,
         commit_every=args.commit_every,
     )
-    out = Path(args.out)
-    write_outputs(out, result)
-    log.info("wrote %s run of %s to %s", config.method, dataset.root, out)
+    with output as folder:
+        write_outputs(folder, result)
+    log.info("wrote %s run of %s to %s", config.method, dataset.root, output.path)
+    echo(summary(result, perf_counter() - start))
     return 0
+
+
+def continuation(
+    map_path: str, config: Config, dataset: Dataset, sessions: Sequence[int] | None, resume: bool
+) -> list[int]:
+    """The sessions to feed to the existing map ``map_path`` (in order): ``sessions`` (default:
+    the dataset's), or with ``resume`` those of them the map does not hold yet, its unfinished
+    last session first.
+
+    Raises
+    ------
+    MapError
+        The map was made with other settings (naming each), or (without ``resume``) holds one
+        of the sessions; the message says which sessions it holds and how to continue.
+    """
+    from gtslam.errors import MapError
+    from gtslam.mapstore import MapStore
+
+    store = MapStore.open(map_path, readonly=True)
+    try:
+        held, made_with = store.session_frames(), store.config
+    finally:
+        store.close()
+    differences = made_with.differences(config)
+    if differences:
+        listed = "; ".join(
+            f"{key} = {ours} in the map, {theirs} here" for key, ours, theirs in differences
+        )
+        raise MapError(
+            f"{map_path} was made with other settings than this run's ({listed}); continue it "
+            "with the --method, --profile, --backend and --config that made it, or start a "
+            "new map with another --map path"
+        )
+    chosen = list(sessions) if sessions is not None else [s.session for s in dataset.sessions]
+    if not held:
+        return chosen
+    last = next(reversed(held))
+    length = {s.session: len(s) for s in dataset.sessions}
+    unfinished = held[last] < length.get(last, 0)
+    if resume:
+        todo = [n for n in chosen if n not in held]
+        return [last, *todo] if unfinished and last in chosen else todo
+    mapped = [n for n in chosen if n in held and not (n == last and n == chosen[0])]
+    if not mapped:
+        return chosen
+    described = ", ".join(
+        f"{n} ({held[n]} of {length[n]} frames)" if n in length else f"{n} ({held[n]} frames)"
+        for n in held
+    )
+    todo = [n for n in chosen if n not in held]
+    resumed = f"session {last} from frame {held[last]}" if unfinished else ""
+    plan = ", then ".join(part for part in (resumed, ", ".join(map(str, todo))) if part)
+    raise MapError(
+        f"session {mapped[0]} is already in map {map_path}, which holds sessions {described}; "
+        f"continue with --resume ({'maps ' + plan if plan else 'nothing is left to map'}), or "
+        "choose sessions it does not hold with --sessions"
+    )
+
+
+def summary(result: RunResult, seconds: float) -> str:
+    """The one-line summary of a run: frames, odometry fallbacks, fragments (pieces of
+    trajectory that odometry does not join), loop candidates accepted and rejected, time."""
+    frames = result.frames
+    sessions = len({record.session for record in frames})
+    fallbacks = sum(record.odometry == "fallback" for record in frames)
+    fragments = sum(record.odometry in ("first", "boundary-skipped") for record in frames)
+    accepted = sum(loop.accepted for loop in result.loops)
+    return (
+        f"{len(frames)} frames in {sessions} sessions, {fallbacks} odometry fallbacks, "
+        f"{fragments} fragments, loops {accepted} accepted / {len(result.loops) - accepted} "
+        f"rejected, {seconds:.1f} s"
+    )
 
 
 def resolve_config(args: argparse.Namespace) -> Config | None:
@@ -146,13 +269,20 @@ def resolve_config(args: argparse.Namespace) -> Config | None:
     return config
 
 
-def _session_list(text: str) -> list[int]:
+def session_list(text: str) -> list[int]:
+    """Distinct session numbers ``K,L,...`` in 0..2^63 - 1, in the given order (argparse
+    type)."""
     try:
-        return [int(part) for part in text.split(",")]
+        numbers = [int(part) for part in text.split(",")]
     except ValueError:
         raise argparse.ArgumentTypeError(
             f"expected comma-separated session numbers, got {text!r}"
         ) from None
+    if any(not 0 <= n < 2**63 for n in numbers):
+        raise argparse.ArgumentTypeError(f"session numbers must be in 0..2^63 - 1, got {text!r}")
+    if len(set(numbers)) != len(numbers):
+        raise argparse.ArgumentTypeError(f"session numbers must be distinct, got {text!r}")
+    return numbers
 
 
 def positive(text: str) -> int:
@@ -167,10 +297,9 @@ def positive(text: str) -> int:
 
 
 def _top_keys(path: str) -> set[str]:
-    import tomllib
-    from pathlib import Path
+    from gtslam.config import read_toml
 
-    return set(tomllib.loads(Path(path).read_text(encoding="utf-8")))
+    return set(read_toml(path))
 
 
 def _vocabulary(args: argparse.Namespace, dataset: Dataset, config: Config) -> Vocabulary | None:

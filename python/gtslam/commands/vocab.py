@@ -45,19 +45,38 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--k", type=int, default=9, help="branching factor (default: 9)")
     parser.add_argument("--levels", type=int, default=5, help="tree depth (default: 5)")
     parser.add_argument("--seed", type=int, default=0, help="clustering seed (default: 0)")
+    parser.add_argument(
+        "--allow-outside",
+        action="store_true",
+        help="read files the dataset names outside its folder (refused by default)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Extract the descriptors, train and save the vocabulary."""
+    from pathlib import Path
+
     from tqdm import tqdm
 
+    from gtslam.config import VocabularyConfig
     from gtslam.dataset import Dataset
+    from gtslam.errors import ConfigError
     from gtslam.features import extract_features
+    from gtslam.files import file_kind
     from gtslam.place import Vocabulary
 
-    dataset = Dataset.open(args.dataset)
+    try:  # the same ranges as the configuration's [vocabulary] section, before any work
+        VocabularyConfig(args.k, args.levels, args.seed)
+    except ConfigError as error:
+        log.error("%s", str(error).replace("vocabulary.", "--"))
+        return 2
+    kind = file_kind(Path(args.out))
+    if kind not in (None, "file"):
+        log.error("%s is %s; a vocabulary replaces only a regular file", args.out, kind)
+        return 1
+    dataset = Dataset.open(args.dataset, allow_outside=args.allow_outside)
     try:
         frames = [frame for number in args.sessions for frame in dataset.session(number)]
     except KeyError as error:

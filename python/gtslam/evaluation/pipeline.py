@@ -22,6 +22,7 @@ from gtslam.evaluation.report import write_report
 from gtslam.evaluation.rundata import RunData, ground_truth
 from gtslam.evaluation.runs import prepare_vocabularies, run_all
 from gtslam.evaluation.timing import TIMING_COLUMNS, time_per_frame
+from gtslam.outputs import OutputFolder
 from gtslam.place import Vocabulary
 from gtslam.runner import write_csv
 
@@ -60,14 +61,34 @@ class EvaluationOptions:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
 
 
-def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptions) -> Path:
-    """Evaluate ``options`` on the dataset and write the report into ``out``; returns the path
-    of ``report.md``."""
+def evaluate(
+    dataset_path: str | Path,
+    out: str | Path,
+    options: EvaluationOptions,
+    overwrite: bool = False,
+    allow_outside: bool = False,
+) -> Path:
+    """Evaluate ``options`` on the dataset and write the report into the folder ``out``
+    (:class:`gtslam.outputs.OutputFolder`: missing or empty, or with ``overwrite`` a previous
+    report, replaced whole once the new one is complete); returns the path of ``report.md``.
+    ``allow_outside`` is :meth:`Dataset.open`'s.
+
+    Raises
+    ------
+    OutputError
+        ``out`` is not empty (without ``overwrite``) or holds files that are not a report.
+    """
+    output = OutputFolder(out, "evaluate", overwrite, "overwrite=True")
+    dataset = Dataset.open(dataset_path, allow_outside=allow_outside)
+    with output as staging:
+        _evaluate(dataset, staging, options, allow_outside)
+    return output.path / paths.REPORT_MD
+
+
+def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_outside: bool) -> None:
+    """Write the whole report into the new folder ``out``."""
     from tqdm import tqdm
 
-    dataset = Dataset.open(dataset_path)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     both = len(options.profiles) > 1
     configs = {
         result_name(method, profile, both): Config.for_profile(profile, method)
@@ -75,7 +96,7 @@ def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptio
         for method in options.methods
     }
     vocabularies = prepare_vocabularies(dataset, configs, out, options.progress)
-    run_all(dataset, configs, vocabularies, out, options.jobs, options.progress)
+    run_all(dataset, configs, vocabularies, out, options.jobs, options.progress, allow_outside)
     runs = [RunData.read(out / name) for name in configs]
     truth = ground_truth(dataset)
 
@@ -106,7 +127,6 @@ def evaluate(dataset_path: str | Path, out: str | Path, options: EvaluationOptio
     ]
     timing = _timing(dataset, timed, vocabularies, options, out)
     write_report(out, dataset, runs, table, loops, wear, timing, options)
-    return out / paths.REPORT_MD
 
 
 def _timing(

@@ -1,5 +1,5 @@
-"""A finished run read back from its directory (the files ``gtslam run`` writes, plus
-``frames.csv``), and the dataset's ground truth in the same shape."""
+"""A finished run read back from its directory (the files ``gtslam run`` writes), and the
+dataset's ground truth in the same shape."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset
-from gtslam.runner import RunResult, write_csv
+from gtslam.runner import FRAME_COLUMNS
 
 __all__ = [
     "FRAME_COLUMNS",
@@ -23,27 +23,12 @@ __all__ = [
     "RunData",
     "ground_truth",
     "read_columns",
-    "write_frames",
 ]
 
-#: ``frames.csv``: each frame's odometry outcome and KLD score (empty where not computed).
-FRAME_COLUMNS = ("session", "frame", "odometry", "kld")
 #: A CSV file as ``{column: array}``.
 Columns = dict[str, NDArray[Any]]
 _INTEGER = {"session", "frame", "cand_session", "cand_frame", "matches", "accepted", "true_loop"}
 _TEXT = {"reason", "odometry", "name", "backend"}
-
-
-def write_frames(out: Path, result: RunResult) -> None:
-    """Write ``frames.csv`` of a run (dataset session and frame numbers)."""
-    write_csv(
-        out / "frames.csv",
-        FRAME_COLUMNS,
-        (
-            (*result.frame_index[r.frame], r.odometry, "" if math.isnan(r.kld) else repr(r.kld))
-            for r in result.frames
-        ),
-    )
 
 
 def read_columns(path: Path) -> Columns:

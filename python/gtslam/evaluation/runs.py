@@ -1,6 +1,5 @@
 """Running the evaluated methods: one :func:`gtslam.runner.run_dataset` per configuration, in
-worker processes when asked, each writing its directory as ``gtslam run`` does plus
-``frames.csv``."""
+worker processes when asked, each writing its directory as ``gtslam run`` does."""
 
 from __future__ import annotations
 
@@ -12,7 +11,6 @@ from pathlib import Path
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset
-from gtslam.evaluation.rundata import write_frames
 from gtslam.place import Vocabulary
 from gtslam.runner import dataset_vocabulary, run_dataset, write_outputs
 
@@ -23,9 +21,10 @@ def prepare_vocabularies(
     dataset: Dataset, configs: Mapping[str, Config], out: Path, progress: bool = True
 ) -> dict[str, Path | None]:
     """The vocabulary file of each run: the dataset's ``vocabulary.bow``, or one trained per
-    distinct ORB and vocabulary setting and saved in ``out`` (``None`` for ``odometry``)."""
+    distinct ORB and vocabulary setting and saved in ``out`` (``None`` for ``odometry``, and
+    when the first session cannot train one: the run trains its own once it can)."""
     files: dict[str, Path | None] = {}
-    trained: dict[tuple[object, object], Path] = {}
+    trained: dict[tuple[object, object], Path | None] = {}
     for name, config in configs.items():
         if config.method == "odometry":
             files[name] = None
@@ -36,22 +35,23 @@ def prepare_vocabularies(
             if key not in trained:
                 path = out / f"vocabulary{len(trained) or ''}.bow"
                 vocabulary = dataset_vocabulary(dataset, config, progress=progress)
-                assert vocabulary is not None
-                vocabulary.save(path)
-                trained[key] = path
+                if vocabulary is not None:
+                    vocabulary.save(path)
+                trained[key] = None if vocabulary is None else path
             files[name] = trained[key]
     return files
 
 
-def run_one(root: str, config_toml: str, vocabulary: str | None, out: str) -> None:
+def run_one(
+    root: str, config_toml: str, vocabulary: str | None, out: str, allow_outside: bool = False
+) -> None:
     """Run one configuration over the dataset in ``root`` and write its files to ``out``
     (a top-level function, so worker processes can run it)."""
-    dataset = Dataset.open(root)
+    dataset = Dataset.open(root, allow_outside=allow_outside)
     config = Config.from_dict(tomllib.loads(config_toml))
     loaded = None if vocabulary is None else Vocabulary.load(vocabulary)
     result = run_dataset(dataset, config, loaded, progress=False)
     write_outputs(Path(out), result)
-    write_frames(Path(out), result)
 
 
 def run_all(
@@ -61,9 +61,11 @@ def run_all(
     out: Path,
     jobs: int = 1,
     progress: bool = True,
+    allow_outside: bool = False,
 ) -> None:
     """Run every configuration into ``out/<name>``: in this process for ``jobs == 1``, else
-    in ``jobs`` worker processes (spawned, so no OpenCV or GTSAM state is forked)."""
+    in ``jobs`` worker processes (spawned, so no OpenCV or GTSAM state is forked), which reopen
+    the dataset (``allow_outside`` as :meth:`Dataset.open`)."""
     from tqdm import tqdm
 
     tasks = {
@@ -72,6 +74,7 @@ def run_all(
             config.to_toml(),
             None if vocabularies[name] is None else str(vocabularies[name]),
             str(out / name),
+            allow_outside,
         )
         for name, config in configs.items()
     }
