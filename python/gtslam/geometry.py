@@ -115,9 +115,11 @@ def overlap_area(poly_a: Any, poly_b: Any) -> float:
     Parameters
     ----------
     poly_a, poly_b
-        ``(M, 2)`` float64 vertices in boundary order, either orientation, ``M >= 3``, finite,
-        convex. Repeated vertices and collinear vertices on an edge are allowed. A degenerate
-        polygon (all vertices on one line, within 1e-9 of its size) has zero area.
+        ``(M, 2)`` float64 vertices in boundary order, either orientation,
+        ``3 <= M <= 1024`` (the clipping takes time in proportion to the product of the two
+        vertex counts; a footprint has 4), finite, convex. Repeated vertices and collinear
+        vertices on an edge are allowed. A degenerate polygon (all vertices on one line,
+        within 1e-9 of its size) has zero area.
 
     Returns
     -------
@@ -130,8 +132,8 @@ def overlap_area(poly_a: Any, poly_b: Any) -> float:
     TypeError
         If a polygon is not a real-valued array.
     ValueError
-        For a wrong shape, fewer than 3 vertices, non-finite coordinates or a non-convex
-        polygon (including vertices out of boundary order).
+        For a wrong shape, fewer than 3 or more than 1024 vertices, non-finite coordinates or
+        a non-convex polygon (including vertices out of boundary order).
     """
     return _core.overlap_area(as_float64(poly_a, "poly_a"), as_float64(poly_b, "poly_b"))
 
@@ -140,7 +142,8 @@ def overlap_areas(poly: Any, polys: Any) -> NDArray[np.float64]:
     """:func:`overlap_area` of one convex polygon with each of many.
 
     Polygons whose bounding box misses that of ``poly`` are rejected before clipping, so one
-    footprint against a whole map costs little more than reading the array.
+    footprint against a whole map costs little more than reading the array. The batch runs
+    in chunks without the GIL, and Ctrl-C interrupts it between chunks.
 
     Parameters
     ----------

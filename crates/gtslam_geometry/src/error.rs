@@ -105,6 +105,13 @@ pub enum PolygonProblem {
     /// Fewer than three vertices.
     #[error("a polygon needs at least 3 vertices, got {0}")]
     TooFewVertices(usize),
+    /// More than [`crate::MAX_POLYGON_VERTICES`] vertices.
+    #[error(
+        "a polygon may have at most {max} vertices (overlaps take time in proportion to the \
+         product of the vertex counts), got {0}",
+        max = crate::MAX_POLYGON_VERTICES
+    )]
+    TooManyVertices(usize),
     /// A vertex coordinate is NaN or infinite.
     #[error("vertex {0} is not finite")]
     NonFiniteVertex(usize),

@@ -32,4 +32,6 @@ mod polygon;
 pub use error::{GeometryError, PolygonName, PolygonProblem};
 pub use fov::footprint;
 pub use ground::{FloorCamera, ProjectionMode, RIGID_TOLERANCE, R_CO};
-pub use polygon::{intersect_convex_polygons, overlap_area, overlap_areas, LENGTH_TOLERANCE};
+pub use polygon::{
+    intersect_convex_polygons, overlap_area, overlap_areas, LENGTH_TOLERANCE, MAX_POLYGON_VERTICES,
+};

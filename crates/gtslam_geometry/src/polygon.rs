@@ -20,6 +20,11 @@ pub const LENGTH_TOLERANCE: f64 = 1e-9;
 /// Sine of the largest turn at a vertex that counts as straight (a collinear vertex).
 const ANGLE_TOLERANCE: f64 = 1e-10;
 
+/// Most vertices a polygon may have. Clipping takes time in proportion to the product of the
+/// two polygons' vertex counts, so this bounds one overlap at about a millisecond; a field of
+/// view footprint has 4.
+pub const MAX_POLYGON_VERTICES: usize = 1024;
+
 /// Signed area by the shoelace formula, positive for counter-clockwise vertices; 0 for fewer
 /// than three.
 pub(crate) fn signed_area(vertices: &[Point2<f64>]) -> f64 {
@@ -55,6 +60,9 @@ impl<'a> Convex<'a> {
         let n = vertices.len();
         if n < 3 {
             return Err(PolygonProblem::TooFewVertices(n));
+        }
+        if n > MAX_POLYGON_VERTICES {
+            return Err(PolygonProblem::TooManyVertices(n));
         }
         if let Some(i) = vertices
             .iter()
@@ -254,7 +262,8 @@ pub fn intersect_convex_polygons(
 ///
 /// Either orientation; 0.0 when the polygons are disjoint or only touch, or when one is
 /// degenerate (all its vertices on one line). Fails with [`GeometryError::InvalidPolygon`]
-/// for fewer than three vertices, non-finite coordinates or a non-convex polygon.
+/// for fewer than three or more than [`MAX_POLYGON_VERTICES`] vertices, non-finite
+/// coordinates or a non-convex polygon.
 ///
 /// # Examples
 ///
@@ -381,6 +390,31 @@ mod tests {
         for (a, b) in [(&a, &b), (&b, &a)] {
             assert!((overlap_area(a, b)? - expected).abs() < 1e-12);
         }
+        Ok(())
+    }
+
+    #[test]
+    fn polygons_beyond_the_vertex_limit_are_refused() -> Result<(), GeometryError> {
+        let circle = |n: usize| -> Vec<Point2<f64>> {
+            (0..n)
+                .map(|i| {
+                    let angle = std::f64::consts::TAU * i as f64 / n as f64;
+                    Point2::new(angle.cos(), angle.sin())
+                })
+                .collect()
+        };
+        let largest = circle(MAX_POLYGON_VERTICES);
+        assert!(overlap_area(&largest, &largest)? > 3.0);
+        let beyond = circle(MAX_POLYGON_VERTICES + 1);
+        let expected = PolygonProblem::TooManyVertices(MAX_POLYGON_VERTICES + 1);
+        assert_eq!(
+            overlap_area(&largest, &beyond),
+            Err(expected.of(PolygonName::B))
+        );
+        assert_eq!(
+            overlap_areas(&largest, &[&largest[..], &beyond[..]]),
+            Err(expected.of(PolygonName::Batch(1)))
+        );
         Ok(())
     }
 

@@ -1,7 +1,7 @@
 //! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `overlap_area`, `overlap_areas`.
 
 use gtslam_geometry::{
-    footprint, overlap_area, overlap_areas, FloorCamera, GeometryError, ProjectionMode,
+    footprint, overlap_area, overlap_areas, FloorCamera, GeometryError, PolygonName, ProjectionMode,
 };
 use nalgebra::Point2;
 use numpy::ndarray::Array2;
@@ -9,8 +9,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
-use crate::convert;
 use crate::errors::IntoPyResult;
+use crate::{convert, signals};
 
 impl<T> IntoPyResult<T> for Result<T, GeometryError> {
     fn into_py_result(self) -> PyResult<T> {
@@ -91,14 +91,29 @@ fn overlap_areas_py<'py>(
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let poly = convert::points(poly, "poly")?;
     let (vertices, count, m) = convert::polygons(polys, "polys")?;
-    let areas = py
-        .detach(|| {
-            let polys: Vec<&[Point2<f64>]> =
-                (0..count).map(|k| &vertices[k * m..(k + 1) * m]).collect();
-            overlap_areas(&poly, &polys)
-        })
-        .into_py_result()?;
+    let polys: Vec<&[Point2<f64>]> = (0..count).map(|k| &vertices[k * m..(k + 1) * m]).collect();
+    let chunk = signals::chunk_len(m * poly.len(), 1 << 18);
+    let areas = signals::in_chunks(py, count, chunk, |range| {
+        let first = range.start;
+        overlap_areas(&poly, &polys[range])
+            .map_err(|error| in_batch(error, first))
+            .into_py_result()
+    })?;
     Ok(areas.into_pyarray(py))
+}
+
+/// `error` of a chunk of polygons that starts at `first`, naming the polygon's batch index.
+fn in_batch(error: GeometryError, first: usize) -> GeometryError {
+    match error {
+        GeometryError::InvalidPolygon {
+            polygon: PolygonName::Batch(k),
+            problem,
+        } => GeometryError::InvalidPolygon {
+            polygon: PolygonName::Batch(first + k),
+            problem,
+        },
+        other => other,
+    }
 }
 
 /// Adds this module's functions and classes to `_core`.

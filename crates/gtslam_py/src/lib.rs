@@ -8,6 +8,7 @@ mod errors;
 mod estimate;
 mod geometry;
 mod place;
+mod signals;
 mod texture;
 
 use pyo3::prelude::*;

@@ -7,8 +7,8 @@
 use std::sync::{Arc, PoisonError, RwLock};
 
 use gtslam_place::{
-    ratio_matches, BowVector, Descriptor, PlaceDatabase, PlaceError, QueryConfig, TrainConfig,
-    Vocabulary, DESCRIPTOR_BYTES,
+    ratio_matches, BowVector, Descriptor, PlaceDatabase, PlaceError, QueryConfig, RatioMatch,
+    TrainConfig, Vocabulary, DESCRIPTOR_BYTES,
 };
 use numpy::ndarray::{Array2, Ix2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -17,8 +17,8 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 
-use crate::convert;
 use crate::errors::{GtslamError, IntoPyResult};
+use crate::{convert, signals};
 
 create_exception!(
     _core,
@@ -419,7 +419,8 @@ type MatchArrays<'py> = (
 );
 
 /// Exact Hamming 2-NN of each query descriptor among the train descriptors, kept when
-/// `best < ratio * second` (Lowe); query order. Releases the GIL.
+/// `best < ratio * second` (Lowe); query order. Releases the GIL, and checks for Ctrl-C
+/// between chunks of query rows.
 #[pyfunction]
 fn match_ratio<'py>(
     py: Python<'py>,
@@ -434,7 +435,24 @@ fn match_ratio<'py>(
     }
     let query = descriptors(query, "query")?;
     let train = descriptors(train, "train")?;
-    let kept = py.detach(|| ratio_matches(&query, &train, ratio));
+    if u32::try_from(query.len()).is_err() {
+        return Err(PyValueError::new_err(format!(
+            "query may hold at most {} descriptors, got {}",
+            u32::MAX,
+            query.len()
+        )));
+    }
+    let chunk = signals::chunk_len(train.len(), 1 << 22);
+    let kept = signals::in_chunks(py, query.len(), chunk, |range| {
+        let first = u32::try_from(range.start).unwrap_or(u32::MAX); // checked above
+        Ok(ratio_matches(&query[range], &train, ratio)
+            .into_iter()
+            .map(|m| RatioMatch {
+                query: m.query + first,
+                ..m
+            })
+            .collect())
+    })?;
     let column = |f: fn(&gtslam_place::RatioMatch) -> i64| kept.iter().map(f).collect::<Vec<_>>();
     Ok((
         column(|m| i64::from(m.query)).into_pyarray(py),
