@@ -108,6 +108,19 @@ def test_bench_replaces_its_own_previous_output(tmp_path: Path) -> None:
     assert (out / "mine.txt").read_text() == "mine"
 
 
+def test_demo_runs_twice_in_a_row_and_refuses_a_foreign_report(
+    tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    (tmp_path / "data").symlink_to(tiny_dataset.root, target_is_directory=True)
+    argv = ["demo", "--out", str(tmp_path), "--jobs", "2", "--timing-methods", "none"]
+    assert main([*argv, "--no-progress"]) == 0
+    assert main([*argv, "--no-progress"]) == 0  # `make demo` twice
+    assert (tmp_path / "report" / "report.md").is_file()
+    (tmp_path / "report" / "mine.txt").write_text("mine")
+    assert main([*argv, "--no-progress"]) == 1
+    assert (tmp_path / "report" / "mine.txt").read_text() == "mine"
+
+
 def test_dataset_write_fails_whole(tmp_path: Path, tiny_dataset: Dataset) -> None:
     image = tiny_dataset.sessions[0][0].image()
     sessions = [(0, [(image, (0.0, 0.0, 0.0))]), (1, [(image[:10], (0.0, 0.0, 0.0))])]
