@@ -32,27 +32,36 @@ def _map(path: Path, dataset: Dataset, frames: int = 3, method: str = "odometry"
     return path
 
 
-def _writer(path: Path) -> str:
-    """Try to open ``path`` for writing in another process: ``"opened"`` or ``"refused"``."""
-    script = textwrap.dedent(
-        """
-        import sys
-        from gtslam import MapError, Slam
-        try:
-            Slam.open(sys.argv[1]).close()
-            print("opened")
-        except MapError as error:
-            print("refused", error)
-        """
-    )
+def _python(script: str, path: Path, preexec: Callable[[], None] | None = None) -> str:
+    """The output of ``script`` run with ``path`` in another Python process."""
     done = subprocess.run(
         [sys.executable, "-c", script, str(path)],
         capture_output=True,
         text=True,
         timeout=120,
-        check=True,
+        check=False,
+        preexec_fn=preexec,
     )
-    return done.stdout.split()[0]
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+_WRITER = textwrap.dedent(
+    """
+    import sys
+    from gtslam import MapError, Slam
+    try:
+        Slam.open(sys.argv[1]).close()
+        print("opened")
+    except MapError as error:
+        print("refused", error)
+    """
+)
+
+
+def _writer(path: Path) -> str:
+    """Try to open ``path`` for writing in another process: ``"opened"`` or ``"refused"``."""
+    return _python(_WRITER, path).split()[0]
 
 
 # --- item 1: a closed map refuses every write ---------------------------------------------
@@ -331,18 +340,9 @@ def _without_write_access(folder: Path, script: str, path: Path) -> str:
     root, without the capabilities that override file permissions)."""
     folder.chmod(0o555)
     try:
-        done = subprocess.run(
-            [sys.executable, "-c", script, str(path)],
-            capture_output=True,
-            text=True,
-            timeout=120,
-            check=False,
-            preexec_fn=_drop_file_capabilities if os.geteuid() == 0 else None,
-        )
+        return _python(script, path, _drop_file_capabilities if os.geteuid() == 0 else None)
     finally:
         folder.chmod(0o755)
-    assert done.returncode == 0, done.stderr
-    return done.stdout
 
 
 def test_a_map_in_a_read_only_folder_is_read_and_not_written(

@@ -447,22 +447,25 @@ class Config:
         except TypeError as error:  # a field of the wrong type reaches a dataclass check
             raise ConfigError(str(error)) from error
 
-    def differences(self, other: Config) -> list[tuple[str, str, str]]:
-        """The settings in which ``other`` differs from this configuration: ``(key, value
-        here, value in other)`` with the values as TOML text, e.g. ``("loop.window_frames",
-        "30", "5")``; empty when the two are equal."""
+    def differences(self, other: Config, here: str, there: str) -> str:
+        """The settings in which ``other`` differs from this configuration, as text naming
+        each with both values in TOML (``"loop.window_frames = 30 {here}, 5 {there}"``, joined
+        by ``"; "``); empty when the two are equal."""
         found = [
-            (key, _toml_value(getattr(self, key)), _toml_value(getattr(other, key)))
+            (key, getattr(self, key), getattr(other, key))
             for key in ("method", "profile")
             if getattr(self, key) != getattr(other, key)
         ]
         for name in _SECTIONS:
             ours, theirs = getattr(self, name), getattr(other, name)
-            for item in fields(ours):
-                a, b = getattr(ours, item.name), getattr(theirs, item.name)
-                if a != b:
-                    found.append((f"{name}.{item.name}", _toml_value(a), _toml_value(b)))
-        return found
+            found += [
+                (f"{name}.{item.name}", getattr(ours, item.name), getattr(theirs, item.name))
+                for item in fields(ours)
+                if getattr(ours, item.name) != getattr(theirs, item.name)
+            ]
+        return "; ".join(
+            f"{key} = {_toml_value(a)} {here}, {_toml_value(b)} {there}" for key, a, b in found
+        )
 
     def to_toml(self) -> str:
         """The configuration as TOML text that :meth:`from_toml` reads back equal."""

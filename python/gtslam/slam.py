@@ -288,14 +288,13 @@ class Slam:
 
         store = MapStore.open(path, readonly, commit_every)
         try:
-            differences = [] if config is None else store.config.differences(config)
+            differences = (
+                "" if config is None else store.config.differences(config, "in the map", "given")
+            )
             if differences:
-                listed = "; ".join(
-                    f"{key} = {a} in the map, {b} given" for key, a, b in differences
-                )
                 raise MapError(
-                    f"{path} was made with a different configuration ({listed}); use the map's "
-                    "own (Slam.open without config) or start a new map"
+                    f"{path} was made with a different configuration ({differences}); use the "
+                    "map's own (Slam.open without config) or start a new map"
                 )
             if camera is not None and camera != store.camera:
                 raise MapError(f"{path} was made with a different camera (K, T_RC or size)")

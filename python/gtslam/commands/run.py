@@ -192,13 +192,10 @@ def continuation(
         held, made_with = store.session_frames(), store.config
     finally:
         store.close()
-    differences = made_with.differences(config)
+    differences = made_with.differences(config, "in the map", "here")
     if differences:
-        listed = "; ".join(
-            f"{key} = {ours} in the map, {theirs} here" for key, ours, theirs in differences
-        )
         raise MapError(
-            f"{map_path} was made with other settings than this run's ({listed}); continue it "
+            f"{map_path} was made with other settings than this run's ({differences}); continue it "
             "with the --method, --profile, --backend and --config that made it, or start a "
             "new map with another --map path"
         )
