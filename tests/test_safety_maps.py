@@ -231,6 +231,20 @@ def test_a_planted_lock_file_symlink_is_never_followed(
     assert victim.read_text() == "keep me"
 
 
+@pytest.mark.parametrize("suffix", ["-wal", "-shm"])
+def test_a_planted_journal_symlink_is_refused(
+    suffix: str, tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    victim = tmp_path / "precious.txt"
+    victim.write_text("keep me")
+    path = _map(tmp_path / "map.db", tiny_dataset)
+    Path(f"{path}{suffix}").symlink_to(victim)
+    for readonly in (False, True):
+        with pytest.raises(MapError, match=f"map.db{suffix} is a symbolic link"):
+            Slam.open(path, readonly=readonly)
+    assert victim.read_text() == "keep me"
+
+
 @pytest.mark.parametrize("kind", ["symlink", "fifo", "folder", "other file"])
 def test_create_replaces_only_a_map_file(kind: str, tiny_dataset: Dataset, tmp_path: Path) -> None:
     target = tmp_path / "map.db"

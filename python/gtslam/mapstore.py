@@ -886,12 +886,20 @@ def _connect(path: Path, readonly: bool) -> sqlite3.Connection:
     """A connection to the map file; any thread may use it (:class:`gtslam.Slam` serialises
     the calls). A reader in a folder it may not write (where SQLite cannot create the map's
     shared-memory index) reads the file as it stands, provided no journal holds frames not yet
-    in it."""
+    in it. Journal names holding anything but a regular file are refused (SQLite would read
+    and write through a planted symbolic link)."""
+    real = path.resolve()  # SQLite keeps the journal beside the file a link leads to
+    for suffix in ("-wal", "-shm", "-journal"):
+        kind = file_kind(Path(f"{real}{suffix}"))
+        if kind not in (None, "file"):
+            raise MapError(
+                f"{real}{suffix} is {kind}, where SQLite keeps the map's journal; remove it"
+            )
     try:
         connection = _open_connection(path, readonly, immutable=False)
         if readonly and _folder_refused(connection):
             connection.close()
-            if Path(f"{path}-wal").exists():
+            if Path(f"{real}-wal").exists():
                 raise MapError(
                     f"{path}: the map's folder is read-only and {path.name}-wal holds frames "
                     "not yet in the map file; read the map where its folder is writable"

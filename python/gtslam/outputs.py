@@ -71,7 +71,8 @@ class OutputFolder:
         Replace a previous output of ``command`` in ``path``.
     hint
         How the caller asks for a replacement, for the message refusing a non-empty folder
-        (``"--overwrite"`` on the command line, ``"overwrite=True"`` in Python).
+        (``"--overwrite"`` on the command line, ``"overwrite=True"`` in Python; ``None``:
+        the caller cannot).
 
     Raises
     ------
@@ -85,7 +86,7 @@ class OutputFolder:
         path: str | os.PathLike[str],
         command: str,
         overwrite: bool,
-        hint: str = "--overwrite",
+        hint: str | None = "--overwrite",
     ) -> None:
         self.path = Path(path)
         self.command = command
@@ -109,10 +110,13 @@ class OutputFolder:
         if not present and manifest is None:
             return False
         if not self._overwrite:
-            raise OutputError(
-                f"{self.path} is not empty; pass {self._hint} to replace the {self.command} "
-                "output in it, or choose another folder"
+            advice = (
+                "choose an empty or new folder"
+                if self._hint is None
+                else f"pass {self._hint} to replace the {self.command} output in it, or choose "
+                "another folder"
             )
+            raise OutputError(f"{self.path} is not empty; {advice}")
         if manifest is None or manifest.get("command") != self.command:
             made = "" if manifest is None else f" (it holds a {manifest.get('command')} output)"
             raise OutputError(

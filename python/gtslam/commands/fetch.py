@@ -56,8 +56,10 @@ def run(args: argparse.Namespace) -> int:
         if args.endpoint or args.sessions or args.revision != DATASET_REVISION:
             log.error("--synthetic downloads nothing; drop --revision, --endpoint and --sessions")
             return 2
+        from gtslam.outputs import OutputFolder
         from gtslam.synthetic import generate_dataset
 
+        OutputFolder(args.dest, "dataset", overwrite=False, hint=None)  # refuse before work
         dataset = generate_dataset(args.dest, preset="paper", seed=0)
     else:
         dataset = fetch_dataset(

@@ -43,26 +43,28 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="floor: the procedural carpet (the presets' default) or a photo quilted from "
         "scikit-image's CC0 gravel or grass (repetitive: a hard case for place recognition)",
     )
-    parser.add_argument("--overwrite", action="store_true", help="replace a dataset already in OUT")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a dataset gtslam wrote in OUT (a folder holding other files is refused)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Render the dataset and print its summary."""
+    from gtslam.outputs import OutputFolder
     from gtslam.synthetic import generate_dataset
 
-    try:
-        dataset = generate_dataset(
-            args.out,
-            preset=args.preset,
-            seed=args.seed,
-            overwrite=args.overwrite,
-            progress=not args.no_progress,
-            floor=args.floor,
-        )
-    except FileExistsError:
-        log.error("%s is not empty; pass --overwrite to replace the dataset in it", args.out)
-        return 1
+    OutputFolder(args.out, "dataset", args.overwrite)  # refuse before rendering
+    dataset = generate_dataset(
+        args.out,
+        preset=args.preset,
+        seed=args.seed,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+        floor=args.floor,
+    )
     echo(dataset.summary())
     return 0
