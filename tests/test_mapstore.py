@@ -589,4 +589,4 @@ def test_mutated_dataset_files_open_or_raise_dataset_error(
         text[position : position + 1] = data.draw(st.binary(max_size=3))
     target.write_bytes(bytes(text))
     with contextlib.suppress(DatasetError):
-        Dataset.open(root)
+        Dataset.open(root, allow_outside=True)  # the session folders are links to the source

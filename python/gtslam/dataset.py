@@ -372,16 +372,22 @@ class _Inside:
     def check(self, path: Path, name: str | None = None, where: str | None = None) -> Path:
         """``path`` (``root / name``), unless it lies outside ``root``; ``where`` is the
         ``file:line`` naming it, for the message."""
+        name = str(path.relative_to(self.root)) if name is None else name
+        what = f"{where}: image {name}" if where else str(path)
+        if "\0" in name:
+            raise DatasetError(f"{what}: a file name cannot hold a NUL character")
         if self.allowed:
             return path
-        name = str(path.relative_to(self.root)) if name is None else name
         if os.path.isabs(name) or os.path.normpath(name).split(os.sep)[0] == os.pardir:
             problem = "lies outside the dataset folder"
-        elif not path.resolve().is_relative_to(self.root):
-            problem = "leads out of the dataset folder through a symbolic link"
         else:
-            return path
-        what = f"{where}: image {name}" if where else str(path)
+            try:
+                resolved = path.resolve()
+            except (OSError, RuntimeError) as error:  # RuntimeError: a loop of links
+                raise DatasetError(f"{what} cannot be resolved ({error})") from None
+            if resolved.is_relative_to(self.root):
+                return path
+            problem = "leads out of the dataset folder through a symbolic link"
         raise DatasetError(
             f"{what} {problem} {self.root}; files outside a dataset's folder are read only "
             "when allowed (gtslam --allow-outside, Dataset.open(..., allow_outside=True))"

@@ -301,8 +301,10 @@ def _lock(path: Path) -> FileLock:
 
 
 def _check_writable_place(path: Path) -> None:
-    """Refuse to write the map at ``path`` when its folder or the file is read-only, or the
-    file has more than one name."""
+    """Refuse to write the map at ``path`` when its folder is missing or read-only, the file
+    is read-only, or it has more than one name."""
+    if not path.parent.is_dir():
+        raise MapError(f"{path}: the folder {path.parent} does not exist")
     if not os.access(path.parent, os.W_OK):
         raise MapError(
             f"{path}: the map's folder is read-only, and a writer needs to create its journal "
