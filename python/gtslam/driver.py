@@ -103,12 +103,14 @@ def drive(
     priors: PriorPolicy = first_frame_priors,
     progress: bool = True,
     label: str = "frames",
+    where: object = "",
 ) -> dict[int, NDArray[np.float64]]:
     """Feed ``sources`` to ``slam`` in order and return every session's snapshot.
 
-    A map reopened from a file continues: a session it holds completely is refused, and its
-    last session, when fed again, resumes from its first unstored frame (after a crash); the
-    returned snapshots then cover every session the map holds. Frames are inserted with
+    A map reopened from a file (named ``where`` in messages) continues: a session it holds
+    completely is refused, and its last session, when fed again first, resumes from its first
+    unstored frame (after a crash); the returned snapshots then cover every session the map
+    holds. Frames are inserted with
     :meth:`Slam.insert_frames` (the next one observed on a worker thread).
 
     Raises
@@ -121,9 +123,14 @@ def drive(
     snapshots = slam.restored_snapshots
     stored = {key: len(value) for key, value in slam.poses().items()}
     last = next(reversed(stored), None)
-    for source in sources:
-        if source.session in stored and source.session != last:
-            raise MapError(f"session {source.session} is already in the map")
+    for position, source in enumerate(sources):
+        if source.session in stored and (source.session != last or position > 0):
+            held = ", ".join(f"{k} ({n} frames)" for k, n in stored.items())
+            raise MapError(
+                f"session {source.session} is already in map {where}, which holds sessions "
+                f"{held}; feed sessions it does not hold (the last one, {last}, may be "
+                "continued first)"
+            )
     total = sum(len(s) - stored.get(s.session, 0) for s in sources)
     with tqdm(total=total, desc=label, unit="frame", disable=not progress) as bar:
         for source in sources:

@@ -4,6 +4,7 @@ pose graph, the place index and the texture signal's tracker."""
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import gtsam
@@ -11,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.config import Config
+from gtslam.errors import MapError
 from gtslam.features import Features
 from gtslam.graph import PoseGraph
 from gtslam.place import BowVector
@@ -57,13 +59,38 @@ class MapState:
         vectors: dict[int, BowVector] = {}
         if finished is not None and finished.frames:
             fresh_maps = config.policy.loop_scope == "many"
-            vectors = self.places.train(finished.frames, self.features, not fresh_maps)
+            so_far = [frame for track in self.sessions.values() for frame in track.frames]
+            vectors = self.places.train(so_far, self.features, not fresh_maps)
             if fresh_maps:
                 self.finished[finished.session_id] = self.graph.poses(finished.frames)
                 self.graph = PoseGraph(config.backend, log=log)
                 self.places.reset()
         self.current = self.sessions[session_id] = SessionTrack(session_id, len(self.sessions))
         return vectors
+
+    def replay(
+        self, history: Iterable[int | StoredFrame], config: Config, where: object
+    ) -> dict[int, NDArray[np.float64]]:
+        """Rebuild a reopened map (named ``where`` in errors) from its stored history (session
+        ids and frames) through the same back-end updates; returns each session's snapshot
+        after its last stored frame. Stored data that cannot be replayed raises
+        :class:`MapError` naming the frame."""
+        snapshots: dict[int, NDArray[np.float64]] = {}
+        for item in history:
+            if isinstance(item, StoredFrame):
+                try:
+                    self.restore_frame(item)
+                except (ValueError, KeyError, RuntimeError) as error:  # the data, not a bug
+                    raise MapError(
+                        f"{where}: frame {item.record.frame} cannot be replayed: {error}"
+                    ) from error
+                continue
+            if self.current is not None:
+                snapshots[self.current.session_id] = self.poses()[self.current.session_id]
+            self.start_session(item, config, log=True)
+        if self.current is not None:
+            snapshots[self.current.session_id] = self.poses()[self.current.session_id]
+        return snapshots
 
     def restore_frame(self, stored: StoredFrame) -> None:
         """Take back a frame of a reopened map (``ValueError``, ``KeyError`` or ``RuntimeError``

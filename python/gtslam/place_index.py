@@ -4,13 +4,16 @@ the first session when none was given)."""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 
 from gtslam.config import Config
 from gtslam.features import Features
-from gtslam.place import BowVector, PlaceDatabase, Vocabulary
+from gtslam.place import BowVector, PlaceDatabase, Vocabulary, training_problem
 
 __all__ = ["PlaceIndex"]
+
+log = logging.getLogger(__name__)
 
 
 class PlaceIndex:
@@ -60,16 +63,23 @@ class PlaceIndex:
         self, frames: Sequence[int], features: Sequence[Features], index_frames: bool
     ) -> dict[int, BowVector]:
         """Without a vocabulary and for a method that closes loops: train one from the
-        descriptors of ``frames`` (``config.vocabulary``), start the index and, with
-        ``index_frames``, add those frames to it. Returns the vectors of the frames added."""
+        descriptors of ``frames`` (every frame of the map so far; ``config.vocabulary``), start
+        the index and, with ``index_frames``, add those frames to it. Returns the vectors of
+        the frames added. Frames too few or too featureless to train on (a session of one
+        frame, a black floor) are logged and left for a later session to train with."""
         if self.vocabulary is not None or not self._config.policy.closes_loops:
+            return {}
+        descriptors = [features[f].descriptors for f in frames]
+        problem = training_problem(descriptors)
+        if problem is not None:
+            log.warning(
+                "no vocabulary yet (%s): loops are searched once the map's frames can train one",
+                problem,
+            )
             return {}
         settings = self._config.vocabulary
         self.vocabulary = Vocabulary.train(
-            [features[f].descriptors for f in frames],
-            k=settings.k,
-            levels=settings.levels,
-            seed=settings.seed,
+            descriptors, k=settings.k, levels=settings.levels, seed=settings.seed
         )
         self.reset()
         vectors: dict[int, BowVector] = {}

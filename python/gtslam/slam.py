@@ -10,6 +10,7 @@ file, storage (:mod:`gtslam.mapstore`) behind the :class:`~gtslam.records.FrameS
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Iterable, Iterator
 from os import PathLike
 from time import perf_counter
@@ -37,9 +38,9 @@ from gtslam.records import (
     LoopRecord,
     Observation,
     StageTimes,
-    StoredFrame,
 )
 from gtslam.se2 import pose2
+from gtslam.threads import serialised
 
 __all__ = ["FrameInput", "FrameRecord", "LoopRecord", "Observation", "Slam", "StageTimes"]
 
@@ -71,7 +72,14 @@ class Slam:
     every frame is durable once :meth:`insert_frame` returns (with ``commit_every=N``, once N
     frames are buffered or at :meth:`flush`, :meth:`new_session` or :meth:`close`), and a
     reopened map continues exactly as one uninterrupted process would. Without a map file
-    nothing is stored.
+    nothing is stored. After :meth:`close` (or leaving a ``with`` block) a map refuses every
+    write with :class:`MapError`, as it does after a failed write to its file.
+
+    Threads
+    -------
+    Any thread may use a :class:`Slam`, one call at a time: concurrent calls wait for each
+    other (frames fed from several threads at once enter the current session in the order
+    their calls get through). :meth:`observe` reads no map state and runs concurrently.
     """
 
     def __init__(
@@ -99,6 +107,8 @@ class Slam:
         )
         self._loops = LoopCloser(config, camera.footprint(config.ground.projection))
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
+        self._lock = threading.RLock()
+        self._closed = False
 
     # --- map files --------------------------------------------------------------------------
 
@@ -115,11 +125,8 @@ class Slam:
         """A new, empty map stored in the SQLite file ``path`` (see :class:`Slam`).
 
         ``commit_every`` frames are written per transaction (default 1: each frame is durable
-        when :meth:`insert_frame` returns). With N > 1 frames are buffered and committed
-        together once N are buffered, and by :meth:`new_session`, :meth:`flush` and
-        :meth:`close` (or leaving a ``with`` block); a killed process loses at most the N - 1
-        buffered frames whose :meth:`insert_frame` had returned, plus the frame in flight, and
-        the reopened map continues exactly from the first unstored frame.
+        when :meth:`insert_frame` returns); with N > 1 a killed process loses at most the
+        N - 1 buffered frames whose :meth:`insert_frame` had returned, plus the frame in flight.
 
         Raises
         ------
@@ -157,27 +164,36 @@ class Slam:
         """
         store = MapStore.open(path, readonly, commit_every)
         try:
-            if config is not None and config.to_toml() != store.config.to_toml():
+            differences = (
+                "" if config is None else store.config.differences(config, "in the map", "given")
+            )
+            if differences:
                 raise MapError(
-                    f"{path} was made with a different configuration; use the map's own "
-                    "(Slam.open without config) or start a new map"
+                    f"{path} was made with a different configuration ({differences}); use the "
+                    "map's own (Slam.open without config) or start a new map"
                 )
             if camera is not None and camera != store.camera:
                 raise MapError(f"{path} was made with a different camera (K, T_RC or size)")
             slam = cls(store.config, store.camera, store.vocabulary, _sink=store)
-            slam._replay(store)
+            slam._restored_snapshots = slam._state.replay(store.history(), store.config, store.path)
+            if store.baseline is not None:
+                slam._state.tracker.restore_baseline(*store.baseline)
         except BaseException:
             store.close()
             raise
         return slam
 
+    @serialised
     def close(self) -> None:
         """Write the buffered frames (:meth:`flush`), close the map file (if any) and release
-        its writer's lock (also when that write fails); the in-memory map stays readable."""
+        its writer's lock (also when that write fails); the in-memory map stays readable and
+        refuses every write from now on."""
+        self._closed = True
         if self._sink is not None:
             sink, self._sink = self._sink, None
             sink.close()
 
+    @serialised
     def flush(self) -> None:
         """Write the frames buffered by ``commit_every`` to the map file now, in one
         transaction (nothing to do without a map file or buffered frames)."""
@@ -191,37 +207,19 @@ class Slam:
         self.close()
 
     @property
+    @serialised
     def restored_snapshots(self) -> dict[int, NDArray[np.float64]]:
         """For a map reopened with :meth:`open`: each stored session's ``(N, 3)`` estimates as
         they stood after its last stored frame (the paper's end-of-session metric)."""
         return {key: value.copy() for key, value in self._restored_snapshots.items()}
 
-    def _replay(self, store: MapStore) -> None:
-        """Rebuild the map from the store's history through the same back-end updates.
-        Inconsistent stored data raises :class:`MapError` (from the store or here)."""
-        for item in store.history():
-            if isinstance(item, StoredFrame):
-                try:
-                    self._state.restore_frame(item)
-                except (ValueError, KeyError, RuntimeError) as error:  # the stored data, not a bug
-                    raise MapError(
-                        f"{store.path}: frame {item.record.frame} cannot be replayed: {error}"
-                    ) from error
-            else:
-                self._snapshot_current()
-                self._state.start_session(item, self._config, True)
-        self._snapshot_current()
-        if store.baseline is not None:
-            self._state.tracker.restore_baseline(*store.baseline)
-
-    def _snapshot_current(self) -> None:
-        if self._state.current is not None:
-            session = self._state.current.session_id
-            self._restored_snapshots[session] = self.poses()[session]
-
     def _writable(self) -> None:
-        if self._sink is not None and self._sink.readonly:
-            raise MapError(f"{self._sink.path} is open read-only")
+        """Refuse a write (before anything changes) to a closed map, a read-only one or one
+        whose file failed a write."""
+        if self._closed:
+            raise MapError("the map is closed; open it again to add sessions or frames")
+        if self._sink is not None:
+            self._sink.check_writable()
 
     @property
     def config(self) -> Config:
@@ -235,15 +233,18 @@ class Slam:
 
     # --- sessions ---------------------------------------------------------------------------
 
+    @serialised
     def new_session(self, session_id: int | None = None) -> int:
         """Start a new session and return its id (``None``: one more than the largest so far,
-        0 for the first). Frames inserted next belong to it."""
+        0 for the first; ids are 64-bit signed integers). Frames inserted next belong to it."""
         state = self._state
         if session_id is None:
             session_id = max(state.sessions, default=-1) + 1
         if isinstance(session_id, bool) or not isinstance(session_id, int | np.integer):
             raise TypeError(f"session_id must be an integer, got {session_id!r}")
         session_id = int(session_id)
+        if not -(2**63) <= session_id < 2**63:
+            raise ValueError(f"session_id must be a 64-bit signed integer, got {session_id}")
         if session_id in state.sessions:
             raise ValueError(f"session {session_id} already exists")
         self._writable()
@@ -257,14 +258,13 @@ class Slam:
     # --- frames -----------------------------------------------------------------------------
 
     def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
-        """Everything the method computes from ``image_bgr`` alone: the ORB features on the
-        floor and its texture signal's data (the KLD methods' intensity counts, the JIH
-        method's gray image). It reads no map state, so it may run on another thread while
-        :meth:`insert_frame` inserts the previous frame (:meth:`insert_frames` does that).
-        Raises ``TypeError`` for a non-uint8 image, :class:`FrameError` for a wrong shape or size.
-        """
+        """What the method computes from ``image_bgr`` alone (ORB features on the floor, the
+        texture signal's data); reads no map state, so it may run on another thread while
+        :meth:`insert_frame` inserts the previous frame. ``TypeError`` for a non-uint8 image,
+        :class:`FrameError` for a wrong shape or size."""
         return self._observer.observe(image_bgr)
 
+    @serialised
     def insert_frame(
         self,
         image_bgr: NDArray[np.uint8] | Observation,
@@ -349,15 +349,9 @@ class Slam:
         """Insert frames into the current session in order, yielding each frame id as
         :meth:`insert_frame` returns it, while one worker thread loads the next frame and runs
         :meth:`observe` on it (:func:`gtslam.lookahead.insert_with_lookahead`): the map is the
-        same as from inserting the frames one by one.
-
-        Raises
-        ------
-        TypeError, ValueError, FrameError, MapError
-            As :meth:`insert_frame` (or whatever a frame's image function or ``frames``
-            raises), when the failing frame's turn comes: every earlier frame is inserted, no
-            later one.
-        """
+        same as from inserting the frames one by one. Errors are :meth:`insert_frame`'s (or
+        the image function's), raised at the failing frame's turn: every earlier frame is
+        inserted, no later one."""
         return insert_with_lookahead(self.observe, self.insert_frame, frames)
 
     def _timed_optimize(self, times: StageTimes) -> None:
@@ -367,15 +361,18 @@ class Slam:
 
     # --- results ----------------------------------------------------------------------------
 
+    @serialised
     def poses(self) -> dict[int, NDArray[np.float64]]:
         """Current estimates per session: ``{session_id: (N, 3) array of x, y, theta}`` in
         frame order (finished sessions of ``original-many`` keep their final map)."""
         return self._state.poses()
 
+    @serialised
     def loop_closures(self) -> list[LoopRecord]:
         """Every verified loop-closure candidate so far, in the order verified."""
         return list(self._state.loops)
 
+    @serialised
     def kld_scores(self) -> dict[int, NDArray[np.float64]]:
         """Each frame's KLD score per session (0 in the baseline session; NaN for methods that
         do not use KLD)."""
@@ -385,14 +382,17 @@ class Slam:
             for session_id, session in self._state.sessions.items()
         }
 
+    @serialised
     def frames(self) -> list[FrameRecord]:
         """The record of every inserted frame, by frame id."""
         return list(self._state.records)
 
+    @serialised
     def frame(self, frame: int) -> FrameRecord:
         """The record of one inserted frame (``frames()[frame]`` without copying the list)."""
         return self._state.records[frame]
 
+    @serialised
     def marginal_covariance(self, frame: int) -> NDArray[np.float64]:
         """The 3x3 marginal covariance of a frame of the current map (x, y, theta)."""
         return self._state.graph.marginal_covariance(frame)

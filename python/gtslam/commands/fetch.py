@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 
+from gtslam.commands import echo
 from gtslam.fetch import DATASET_REVISION, REPO_ID
 
 log = logging.getLogger(__name__)
@@ -55,8 +56,10 @@ def run(args: argparse.Namespace) -> int:
         if args.endpoint or args.sessions or args.revision != DATASET_REVISION:
             log.error("--synthetic downloads nothing; drop --revision, --endpoint and --sessions")
             return 2
+        from gtslam.outputs import OutputFolder
         from gtslam.synthetic import generate_dataset
 
+        OutputFolder(args.dest, "dataset", overwrite=False, hint=None)  # refuse before work
         dataset = generate_dataset(args.dest, preset="paper", seed=0)
     else:
         dataset = fetch_dataset(
@@ -64,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         )
     if args.verify:
         dataset.verify()
-    print(dataset.summary())
+    echo(dataset.summary())
     return 0
 
 
