@@ -205,7 +205,9 @@ def test_paths_follow_the_papers_protocol(name: str) -> None:
         turns = np.abs([relative_pose(a, b)[2] for a, b in itertools.pairwise(path)])
         assert np.degrees(turns).max() <= 30.0 + 1e-9
     overlaps_arr = np.array(overlaps)
-    assert overlaps_arr.min() >= 0.25
+    # The paper's protocol leaves at least a quarter; the aliased presets' hard steps less.
+    hard = preset.path.low_overlap_probability > 0
+    assert overlaps_arr.min() >= (preset.path.low_overlap[0] - 0.02 if hard else 0.25)
     assert np.mean(overlaps_arr <= 0.5) >= 0.95
     starts = np.array([path[0] for path in scene.paths])
     assert np.ptp(starts[:, 0]) < 0.15

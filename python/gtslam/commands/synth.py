@@ -10,8 +10,8 @@ log = logging.getLogger(__name__)
 #: The presets of :data:`gtslam.synthetic.PRESET_NAMES` and the floor styles of
 #: :data:`gtslam.synthetic.floor.FLOOR_STYLES`, listed here so that building the parser does not
 #: import OpenCV (a test checks that they agree).
-PRESET_CHOICES = ("tiny", "small", "small-printed", "paper")
-FLOOR_CHOICES = ("carpet", "gravel", "grass")
+PRESET_CHOICES = ("tiny", "small", "small-printed", "tiny-aliased", "small-aliased", "paper")
+FLOOR_CHOICES = ("carpet", "gravel", "grass", "aliased")
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -25,7 +25,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
             "that revisit it, and the downward camera's images with ground-truth poses. "
             "Presets: tiny (320x180, 3 x 12 frames, for tests), small (1266x711, 3 x 40 "
             "frames), small-printed (small, with look-alike printed tape laid before the last "
-            "session), paper (1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
+            "session), tiny-aliased and small-aliased (320x180, 2 x 12 frames; 1266x711, 3 x 50 "
+            "frames: a floor that repeats, quilted stone stamps and printed tiles, and a few "
+            "steps of about 20 % overlap), paper (1266x711, 5 sessions of 225-249 frames on a "
+            "5 m x 4 m floor)."
         ),
     )
     parser.add_argument("out", metavar="OUT", help="directory to write")
@@ -38,8 +41,9 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument(
         "--floor",
         choices=FLOOR_CHOICES,
-        help="floor: the procedural carpet (the presets' default) or a photo quilted from "
-        "scikit-image's CC0 gravel or grass (repetitive: a hard case for place recognition)",
+        help="floor: the procedural carpet (the presets' default), a photo quilted from "
+        "scikit-image's CC0 gravel or grass (repetitive: a hard case for place recognition), "
+        "or the aliased floor of the *-aliased presets",
     )
     parser.add_argument("--overwrite", action="store_true", help="replace a dataset already in OUT")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")

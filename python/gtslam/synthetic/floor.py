@@ -27,8 +27,9 @@ FLECK_THRESHOLD = 1.75
 #: Fleck size: standard deviation of their noise filter [m].
 FLECK_M = 0.0008
 
-#: Floor styles of :func:`make_floor`: the procedural carpet, or a quilted photo.
-FLOOR_STYLES = ("carpet", *PHOTOS)
+#: Floor styles of :func:`make_floor`: the procedural carpet, a quilted photo, or the aliased
+#: floor of quilted stone stamps and printed tiles (:mod:`gtslam.synthetic.aliased`).
+FLOOR_STYLES = ("carpet", *PHOTOS, "aliased")
 #: Quilted photos: the floor size of one photo pixel [m], the log-brightness contrast of the
 #: photo and the floor's base colour (BGR, a grey-brown stone).
 PHOTO_PIXEL_M, PHOTO_GAIN = 0.0012, 0.3
@@ -148,13 +149,19 @@ def make_floor(
     ``"carpet"`` (the default) is the procedural tweed carpet. ``"gravel"`` and ``"grass"``
     quilt scikit-image's CC0 photo of that name (:func:`~gtslam.synthetic.quilt.quilt`; it repeats,
     which is the point: a hard case for place recognition) and add the carpet's unique
-    texel-level grain and shading on top. The size is rounded to whole texels and the floor is
-    centred on the world origin (:func:`floor_bounds`). Deterministic for the state of ``rng``.
+    texel-level grain and shading on top. ``"aliased"`` repeats on purpose, without that unique
+    detail (:func:`~gtslam.synthetic.aliased.make_aliased_floor`). The size is rounded to whole
+    texels and the floor is centred on the world origin (:func:`floor_bounds`). Deterministic
+    for the state of ``rng``.
     """
     if style not in FLOOR_STYLES:
         raise ValueError(f"unknown floor style {style!r}; choose one of {', '.join(FLOOR_STYLES)}")
     shape = _shape(width_m, height_m, texel_m)
     x_min, y_min, _, _ = floor_bounds(width_m, height_m, texel_m)
+    if style == "aliased":
+        from gtslam.synthetic.aliased import make_aliased_floor  # it builds on this module
+
+        return make_aliased_floor(shape, texel_m, (x_min, y_min), rng)
 
     def octave(sigma_m: float) -> NDArray[np.float32]:
         return smooth_noise(rng, shape, max(sigma_m / texel_m, 0.35))

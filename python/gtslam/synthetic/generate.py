@@ -114,7 +114,9 @@ def generate_dataset(
     preset
         ``"tiny"`` (320x180 images, 3 sessions of 12 frames: for unit tests), ``"small"``
         (1266x711, 3 sessions of 40 frames), ``"small-printed"`` (``"small"`` with printed
-        marking tape, whose lettering looks alike everywhere, laid before the last session) or
+        marking tape, whose lettering looks alike everywhere, laid before the last session),
+        ``"tiny-aliased"`` / ``"small-aliased"`` (320x180, 2 x 12 frames / 1266x711, 3 x 50
+        frames on a floor that repeats, with a few steps of about 20 % overlap) or
         ``"paper"`` (1266x711, 5 sessions of 225-249 frames on a 5.04 m x 4.06 m floor at
         0.7 mm per texel), see :data:`PRESETS`.
     seed
@@ -124,8 +126,8 @@ def generate_dataset(
     progress
         Show a progress bar over frames.
     floor
-        Replace the preset's floor style (``"carpet"``, or a quilted photo: ``"gravel"``,
-        ``"grass"``; see :func:`~gtslam.synthetic.floor.make_floor`).
+        Replace the preset's floor style (``"carpet"``, a quilted photo: ``"gravel"``,
+        ``"grass"``, or ``"aliased"``; see :func:`~gtslam.synthetic.floor.make_floor`).
 
     Returns
     -------

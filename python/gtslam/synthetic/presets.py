@@ -1,5 +1,6 @@
 """Named dataset presets: ``tiny`` for unit tests, ``small`` for end-to-end runs,
-``small-printed`` (look-alike printed tape in the last session), ``paper``."""
+``small-printed`` (look-alike printed tape in the last session), ``paper``, and the hard
+``small-aliased`` / ``tiny-aliased`` (a floor that repeats, and steps of little overlap)."""
 
 from __future__ import annotations
 
@@ -64,6 +65,12 @@ TINY_RIG = replace(
     PAPER_RIG, width=320, height=180, focal_px=(232.2, 232.5), principal_offset_px=(0.3, -0.5)
 )
 
+#: The aliased presets' driving: steps leave 30-45 % footprint overlap as usual, and about one
+#: in sixteen leaves only 17-23 % (the longest step allowed grows to fit it).
+ALIASED_PATH = PathStyle(low_overlap=(0.17, 0.23), low_overlap_probability=0.06, max_step_m=0.5)
+#: Their tape: plain tape before the second session, printed tape before the third.
+ALIASED_TAPE = TapeStyle(tapes_by_session=(TAPES, TAPES, PRINTED_TAPES))
+
 PRESETS = {
     "tiny": Preset(TINY_RIG, (2.8, 2.4), 0.002, (12, 12, 12), (0.0, 0.4, 0.75)),
     "small": Preset(PAPER_RIG, (3.6, 3.0), 0.0007, (40, 40, 40), (0.0, 0.4, 0.75)),
@@ -76,6 +83,29 @@ PRESETS = {
         (40, 40, 40),
         (0.0, 0.4, 0.75),
         tape=TapeStyle(tapes_by_session=(TAPES, TAPES, PRINTED_TAPES)),
+    ),
+    # The aliased presets: a floor that repeats (quilted stone stamps and printed tiles,
+    # gtslam.synthetic.aliased) and a few steps of about 20 % overlap, where consistent but
+    # wrong fits are likely. tiny-aliased is for fast tests, small-aliased for the tables.
+    "tiny-aliased": Preset(
+        TINY_RIG,
+        (2.8, 2.4),
+        0.002,
+        (12, 12),
+        (0.0, 0.15),
+        floor_style="aliased",
+        path=ALIASED_PATH,
+        tape=TapeStyle(tapes_by_session=(TAPES, PRINTED_TAPES)),
+    ),
+    "small-aliased": Preset(
+        PAPER_RIG,
+        (3.6, 3.0),
+        0.0007,
+        (50, 50, 50),
+        (0.0, 0.15, 0.3),
+        floor_style="aliased",
+        path=ALIASED_PATH,
+        tape=ALIASED_TAPE,
     ),
     "paper": Preset(
         PAPER_RIG, (5.04, 4.06), 0.0007, (236, 249, 225, 241, 230), (0.0, 0.2, 0.4, 0.6, 0.8)

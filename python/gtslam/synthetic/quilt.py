@@ -39,26 +39,39 @@ def quilt(
     texels_per_pixel: float,
     texel_m: float,
     rng: np.random.Generator,
+    patch_m: float = PATCH_M,
+    scales: tuple[float, float] = SCALES,
+    mirror: bool = True,
+    sources: int = 0,
 ) -> NDArray[np.float32]:
     """A ``shape`` field quilted from ``photo`` shown at ``texels_per_pixel`` (before the
-    random scale), in patches of :data:`PATCH_M` overlapping by a quarter, with about the
-    photo's (unit) variance everywhere."""
+    random scale in ``scales``), in square patches of ``patch_m`` overlapping by a quarter,
+    with about the photo's (unit) variance everywhere.
+
+    Each patch is cut at a random place of the photo, or (``sources > 0``) at one of that many
+    places drawn once (stamps: every one recurs in many places), turned by a random angle and
+    (``mirror``) mirrored half of the time.
+    """
     rows, cols = shape
-    size = max(8, round(PATCH_M / texel_m))
+    size = max(8, round(patch_m / texel_m))
     step = 3 * size // 4
     window = np.outer(np.hanning(size + 2)[1:-1], np.hanning(size + 2)[1:-1]).astype(np.float32)
     total = np.zeros(shape, np.float32)
     energy = np.full(shape, 1e-12, np.float32)
     height, width = photo.shape
+    stamps = [(rng.uniform(0, width), rng.uniform(0, height)) for _ in range(sources)]
     for r0 in range(-size // 4, rows, step):
         for c0 in range(-size // 4, cols, step):
             angle = rng.uniform(0, 2 * math.pi)
-            scale = texels_per_pixel * rng.uniform(*SCALES)
-            mirror = 1.0 if rng.random() < 0.5 else -1.0
-            source = (rng.uniform(0, width), rng.uniform(0, height))
+            scale = texels_per_pixel * rng.uniform(*scales)
+            flip = -1.0 if mirror and rng.random() >= 0.5 else 1.0
+            if stamps:
+                source = stamps[int(rng.integers(len(stamps)))]
+            else:
+                source = (rng.uniform(0, width), rng.uniform(0, height))
             c, s = math.cos(angle) / scale, math.sin(angle) / scale
             # photo point of patch pixel (i, j): rotate and scale about the patch centre
-            photo_from_patch = np.array([[c * mirror, -s, 0.0], [s * mirror, c, 0.0]], np.float64)
+            photo_from_patch = np.array([[c * flip, -s, 0.0], [s * flip, c, 0.0]], np.float64)
             centre = (size - 1) / 2
             photo_from_patch[:, 2] = np.array(source) - photo_from_patch[:, :2] @ [centre, centre]
             patch = cv2.warpAffine(

@@ -30,15 +30,19 @@ class PathStyle:
 
     ``row_spacing_m``: distance between lawnmower rows; ``turn_radius_m``: radius of the
     route's corners; ``overlap``: range of the target overlap of successive footprints
-    (fraction of the footprint area); ``max_step_m`` and ``max_turn_deg``: the longest move and
-    the largest turn between frames; ``perturb_m``: how far waypoints move between sessions;
-    ``wander_m`` / ``wander_deg``: the smooth deviation of the robot from its route (the
-    operator's imprecision) in position and heading; ``wander_period_m``: its length scale.
+    (fraction of the footprint area), replaced with probability ``low_overlap_probability``
+    by the range ``low_overlap`` (a hard step); ``max_step_m`` and ``max_turn_deg``: the
+    longest move and the largest turn between frames; ``perturb_m``: how far waypoints move
+    between sessions; ``wander_m`` / ``wander_deg``: the smooth deviation of the robot from its
+    route (the operator's imprecision) in position and heading; ``wander_period_m``: its
+    length scale.
     """
 
     row_spacing_m: float = 0.9
     turn_radius_m: float = 0.45
     overlap: tuple[float, float] = (0.3, 0.45)
+    low_overlap: tuple[float, float] = (0.17, 0.23)
+    low_overlap_probability: float = 0.0
     max_step_m: float = 0.39
     max_turn_deg: float = 30.0
     perturb_m: float = 0.12
@@ -125,7 +129,10 @@ def _walk(
         ahead[:, 2] = pose[2] + np.clip(ahead[:, 2] - pose[2], -max_turn, max_turn)
         current = footprints_in_world(footprint, pose[None])[0]
         overlap = overlap_areas(current, footprints_in_world(footprint, ahead)) / area
-        below = np.flatnonzero(overlap <= rng.uniform(*style.overlap))
+        target = rng.uniform(*style.overlap)
+        if style.low_overlap_probability > 0 and rng.random() < style.low_overlap_probability:
+            target = rng.uniform(*style.low_overlap)
+        below = np.flatnonzero(overlap <= target)
         step = int(below[0]) if len(below) else len(ahead) - 1
         index, pose = index + step + 1, ahead[step]
         poses.append(pose)

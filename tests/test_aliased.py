@@ -1,0 +1,118 @@
+"""The aliased presets: a floor that repeats (printed tiles, quilted stone stamps), steps of
+little overlap, and the wrong but confident odometry fit they provoke in the default profile."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from gtslam import Config, overlap_area, overlap_areas
+from gtslam.estimate import estimate_transform
+from gtslam.features import extract_features
+from gtslam.matching import match_features
+from gtslam.synthetic import PRESETS, Scene
+from gtslam.synthetic.aliased import GROUT_M, TILE_M
+from gtslam.synthetic.floor import make_floor
+from gtslam.synthetic.trajectory import footprints_in_world
+from numpy.typing import NDArray
+
+
+def relative_pose(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Pose of b in a's frame, (x, y, theta) with theta wrapped to (-pi, pi]."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], math.tau)])
+
+
+@pytest.mark.parametrize("name", ["tiny-aliased", "small-aliased"])
+def test_paths_have_low_overlap_steps(name: str) -> None:
+    preset = PRESETS[name]
+    scene = Scene(preset, 0)  # plans only
+    footprint = scene.camera.footprint()
+    area = overlap_area(footprint, footprint)
+    overlaps = []
+    for path in scene.paths:
+        polygons = footprints_in_world(footprint, path)
+        overlaps += [
+            float(overlap_areas(p, q[None])[0]) / area for p, q in itertools.pairwise(polygons)
+        ]
+    fractions = np.array(overlaps)
+    low = (fractions >= 0.15) & (fractions <= 0.24)
+    assert low.sum() >= 1  # a few steps leave about 20 %
+    assert np.mean(low) < 0.15
+    assert fractions.min() >= 0.15
+    assert np.mean((fractions >= 0.27) & (fractions <= 0.46)) > 0.8  # the rest 30-45 %
+
+
+def test_aliased_floor_is_seeded_and_its_tiles_repeat() -> None:
+    def floor() -> NDArray[np.uint8]:
+        return make_floor(2.4, 1.2, 0.002, np.random.default_rng(3), "aliased").texels
+
+    texels = floor()
+    np.testing.assert_array_equal(texels, floor())
+    gray = texels.mean(axis=2)
+    # The right half is tiled: columns of grout every tile period are darker than the tiles.
+    right = gray[:, gray.shape[1] * 3 // 5 :]
+    profile = right.mean(axis=0)
+    period = TILE_M / 0.002
+    dark = np.flatnonzero(profile < profile.mean() - 15)  # grout lines are dark
+    lines = dark[np.concatenate([[True], np.diff(dark) > 1])]
+    assert len(lines) >= 3
+    np.testing.assert_allclose(np.diff(lines), period, atol=2)
+    # Tile prints recur: some pair of distinct tiles has the same print up to a quarter turn.
+    side = round((TILE_M - 2 * GROUT_M) / 0.002) - 20
+    start = int(lines[0]) + 12
+    rows = gray.shape[0]
+    patches = []
+    for c0 in range(start, right.shape[1] - side, round(period)):
+        for r0 in range(10, rows - side - 10, round(period) // 2):
+            patch = right[r0 : r0 + side, c0 : c0 + side]
+            patches.append((patch - patch.mean()) / patch.std())
+    best = 0.0
+    for i, p in enumerate(patches):
+        for q in patches[i + 1 :]:
+            for k in range(4):
+                best = max(best, float(np.mean(p * np.rot90(q, k))))
+    assert best > 0.8
+
+
+def test_tiny_aliased_provokes_a_wrong_but_confident_odometry_fit() -> None:
+    """Successive frames of the tiny aliased preset, matched and fitted as the default
+    profile's odometry does (HEAD at commit 1480633): at least one fit is off by more than
+    1 cm or 1 deg although its covariance is tight and most of its matches are inliers."""
+    config = Config.default("kld")
+    scene = Scene(PRESETS["tiny-aliased"], 0)
+    confident_wrong = []
+    for session in range(len(scene.preset.frames)):
+        previous = None
+        for image, pose in scene.frames(session):
+            features = extract_features(image, scene.camera, config.orb)
+            if previous is not None:
+                features_a, pose_a = previous
+                matches = match_features(features_a, features, config.matcher.ratio)
+                if len(matches) >= config.loop.min_matches:
+                    points_a, points_b = matches.points(features_a, features)
+                    estimate = estimate_transform(
+                        points_a,
+                        points_b,
+                        loss=config.estimator.loss,
+                        c=config.estimator.c,
+                        sigma=config.estimator.sigma_m,
+                        init=config.estimator.init,
+                        ransac_threshold=config.estimator.ransac_threshold_m,
+                    )
+                    truth = relative_pose(np.array(pose_a), np.array(pose))
+                    error = relative_pose(truth, np.array(estimate.pose))
+                    wrong = math.hypot(*error[:2]) > 0.01 or abs(math.degrees(error[2])) > 1
+                    sigma_m = math.sqrt(float(np.linalg.eigvalsh(estimate.cov[:2, :2]).max()))
+                    if (
+                        wrong
+                        and estimate.inliers >= 10
+                        and estimate.inliers >= 0.5 * len(matches)
+                        and sigma_m < 0.005
+                    ):
+                        confident_wrong.append((session, estimate))
+            previous = (features, pose)
+    assert confident_wrong
