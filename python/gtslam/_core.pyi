@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "RUNNER_UP_DISTINCT_THRESHOLDS",
     "EstimationError",
     "FormatError",
     "GtslamError",
@@ -100,7 +101,11 @@ class RobustEstimate:
     def converged(self) -> bool: ...
     @property
     def inliers(self) -> int: ...
+    @property
+    def runner_up_inliers(self) -> int: ...
     def __iter__(self) -> Iterator[tuple[float, float, float] | NDArray[np.float64]]: ...
+
+RUNNER_UP_DISTINCT_THRESHOLDS: float
 
 def estimate_transform(
     points_a: NDArray[np.float64],
@@ -115,6 +120,7 @@ def estimate_transform(
     seed: int = 0,
     max_iterations: int = 100,
     tolerance: float = 1e-10,
+    ransac_runner_up_ratio: float = 0.0,
 ) -> RobustEstimate: ...
 
 # --- place ---------------------------------------------------------------------------------

@@ -13,9 +13,14 @@ from typing import Any, Literal
 
 from gtslam import _core
 from gtslam._arrays import as_float64
-from gtslam._core import RobustEstimate
+from gtslam._core import RUNNER_UP_DISTINCT_THRESHOLDS, RobustEstimate
 
-__all__ = ["RobustEstimate", "estimate_transform"]
+__all__ = ["DISTINCT_THRESHOLDS", "RobustEstimate", "estimate_transform"]
+
+#: A RANSAC hypothesis is distinct from the winner when it moves the winner's inliers by more
+#: than this many ``ransac_threshold`` s, root mean square (see
+#: :attr:`RobustEstimate.runner_up_inliers`).
+DISTINCT_THRESHOLDS: float = RUNNER_UP_DISTINCT_THRESHOLDS
 
 Loss = Literal["huber", "cauchy", "geman_mcclure", "none"]
 Init = Literal["ransac", "kabsch", "identity"]
@@ -34,6 +39,7 @@ def estimate_transform(
     seed: int = 0,
     max_iterations: int = 100,
     tolerance: float = 1e-10,
+    ransac_runner_up_ratio: float = 0.0,
 ) -> RobustEstimate:
     """Estimate the pose of frame b in frame a from point correspondences.
 
@@ -79,6 +85,11 @@ def estimate_transform(
         Cap on IRLS steps, >= 1.
     tolerance
         IRLS stops when a step is shorter than this (metres and radians), > 0.
+    ransac_runner_up_ratio
+        In [0, 1]. When > 0, RANSAC keeps sampling until a hypothesis with this fraction of
+        the winner's inliers would have been drawn with ``ransac_confidence`` (at most
+        ``ransac_max_iterations`` samples), so that :attr:`RobustEstimate.runner_up_inliers`
+        finds any runner-up that strong; 0 samples for the winner alone (the fastest).
 
     Returns
     -------
@@ -90,6 +101,14 @@ def estimate_transform(
         ``gtsam.Marginals(...).marginalCovariance`` of the robust problem; ``.weights``
         ``(N,)`` final IRLS weights in [0, 1]; ``.inliers`` the number of matches with
         ``‖p_a − R p_b − t‖ < ransac_threshold`` at the solution (whatever ``init``);
+        ``.runner_up_inliers`` the support of the best RANSAC hypothesis *distinct* from the winner
+        (the start of IRLS): among the drawn hypotheses that move the winner's inliers (points of b)
+        by more than :data:`DISTINCT_THRESHOLDS` (3) thresholds root mean square, the most matches
+        it explains (within ``ransac_threshold``) that the winner does not. 0 when none was distinct
+        or ``init`` is not ``"ransac"``. On a floor that repeats, a wrong winner tends to have the
+        true motion close behind it (``runner_up_inliers`` near ``inliers``); a true winner on a
+        clean floor has next to none (the winner's own motion turned by sample noise explains hardly
+        a match the winner does not). See ``ransac_runner_up_ratio`` for how hard it is searched;
         ``.iterations`` IRLS steps taken; ``.converged`` whether the last step was below
         ``tolerance``. ``pose, cov = estimate_transform(...)`` unpacks it. The arrays are
         read-only.
@@ -137,4 +156,5 @@ def estimate_transform(
         seed=seed,
         max_iterations=max_iterations,
         tolerance=tolerance,
+        ransac_runner_up_ratio=ransac_runner_up_ratio,
     )

@@ -45,6 +45,12 @@ pub struct RansacConfig {
     pub max_iterations: usize,
     /// Seed of the sampler; the same seed gives the same result.
     pub seed: u64,
+    /// In [0, 1]. When > 0, sampling goes on until a hypothesis with this fraction of the
+    /// winner's support would have been drawn with `confidence` (up to `max_iterations`), so
+    /// that a runner-up that strong is found
+    /// ([`RobustEstimate::runner_up_inliers`](crate::RobustEstimate::runner_up_inliers)).
+    /// 0 (the default) samples for the winner alone.
+    pub runner_up_ratio: f64,
 }
 
 impl Default for RansacConfig {
@@ -54,6 +60,7 @@ impl Default for RansacConfig {
             confidence: 0.999,
             max_iterations: 1000,
             seed: 0,
+            runner_up_ratio: 0.0,
         }
     }
 }
@@ -137,6 +144,12 @@ impl EstimateConfig {
             ">= 1",
         )?;
         require(
+            (0.0..=1.0).contains(&r.runner_up_ratio),
+            "ransac_runner_up_ratio",
+            r.runner_up_ratio,
+            "in [0, 1]",
+        )?;
+        require(
             self.max_iterations >= 1,
             "max_iterations",
             self.max_iterations as f64,
@@ -167,7 +180,7 @@ mod tests {
     #[test]
     fn each_range_is_checked() {
         let base = EstimateConfig::default();
-        let cases: [(EstimateConfig, &str); 9] = [
+        let cases: [(EstimateConfig, &str); 10] = [
             (
                 EstimateConfig {
                     loss: Loss::Cauchy { c: -1.0 },
@@ -236,6 +249,16 @@ mod tests {
                     ..base
                 },
                 "ransac_max_iterations",
+            ),
+            (
+                EstimateConfig {
+                    ransac: RansacConfig {
+                        runner_up_ratio: f64::NAN,
+                        ..base.ransac
+                    },
+                    ..base
+                },
+                "ransac_runner_up_ratio",
             ),
         ];
         for (config, want) in cases {

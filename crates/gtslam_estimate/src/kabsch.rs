@@ -29,6 +29,19 @@ impl Rigid {
         rx * rx + ry * ry
     }
 
+    /// Mean squared distance between `self · b̃` and `other · b̃` over centred points `b̃` of
+    /// frame b with weighted moments `[Σ w, Σ w b̃x, Σ w b̃y, Σ w ‖b̃‖²]` (`Σ w > 0`), in closed
+    /// form: with `D = R_self − R_other` (a scaled rotation) and `Δt = t_self − t_other`,
+    /// `‖D b̃ + Δt‖²` averages to `‖D‖² ⟨‖b̃‖²⟩ + ‖Δt‖² + 2 Δt · D ⟨b̃⟩`.
+    pub fn mean_displacement_sq(&self, other: &Rigid, moments: &[f64; 4]) -> f64 {
+        let [total, sx, sy, s2] = *moments;
+        let (dc, ds) = (self.cos - other.cos, self.sin - other.sin);
+        let (dx, dy) = (self.tx - other.tx, self.ty - other.ty);
+        let (mx, my) = (sx / total, sy / total);
+        let (dmx, dmy) = (dc * mx - ds * my, ds * mx + dc * my);
+        (dc * dc + ds * ds) * (s2 / total) + dx * dx + dy * dy + 2.0 * (dx * dmx + dy * dmy)
+    }
+
     /// `R⁻¹ (ã − t)`: centred points of frame a expressed in centred frame b.
     #[inline]
     fn inverse_apply<T: Lane>(&self, ax: T, ay: T) -> (T, T) {
@@ -78,6 +91,22 @@ impl Terms<2> for InlierSums {
     }
 }
 
+/// Inliers under `pose` counted with weight `v` (an indicator: the count among a subset).
+struct WeightedInliers {
+    pose: Rigid,
+    threshold_sq: f64,
+}
+
+impl Terms<1> for WeightedInliers {
+    #[inline]
+    fn terms<T: Lane>(&self, v: T, ax: T, ay: T, bx: T, by: T) -> [T; 1] {
+        [v * self
+            .pose
+            .residual_sq(ax, ay, bx, by)
+            .below(self.threshold_sq)]
+    }
+}
+
 /// Weighted first moments of the points of frame a seen in frame b (`v` is the weight).
 struct MomentsInB {
     pose: Rigid,
@@ -103,6 +132,17 @@ impl Terms<1> for SpreadInB {
         let (x, y) = self.pose.inverse_apply(ax, ay);
         let (dx, dy) = (x - T::splat(self.mean.x), y - T::splat(self.mean.y));
         [w * (dx * dx + dy * dy)]
+    }
+}
+
+/// Weighted moments of the centred points of frame b (`v` is the weight).
+struct MomentsB;
+
+impl Terms<4> for MomentsB {
+    #[inline]
+    fn terms<T: Lane>(&self, w: T, _: T, _: T, bx: T, by: T) -> [T; 4] {
+        let (wx, wy) = (w * bx, w * by);
+        [w, wx, wy, wx * bx + wy * by]
     }
 }
 
@@ -239,6 +279,50 @@ impl Matches {
         }
     }
 
+    /// Sets `out[i]` to 1 for the inliers of `pose` (`r² < threshold_sq`) and 0 for the others,
+    /// and returns the moments `[Σ w, Σ w b̃x, Σ w b̃y, Σ w ‖b̃‖²]` of the inliers' centred points
+    /// of frame b, in the same pass (two points at a time).
+    pub fn inliers_and_moments_b(
+        &self,
+        pose: &Rigid,
+        threshold_sq: f64,
+        out: &mut [f64],
+    ) -> [f64; 4] {
+        #[inline]
+        fn terms<T: Lane>(pose: &Rigid, threshold_sq: f64, a: (T, T), b: (T, T)) -> [T; 4] {
+            let w = pose.residual_sq(a.0, a.1, b.0, b.1).below(threshold_sq);
+            let (wx, wy) = (w * b.0, w * b.1);
+            [w, wx, wy, wx * b.0 + wy * b.1]
+        }
+        debug_assert_eq!(out.len(), self.len());
+        let mut pairs = [f64x2::ZERO; 4];
+        let chunks = out
+            .chunks_exact_mut(2)
+            .zip(self.ax.chunks_exact(2).zip(self.ay.chunks_exact(2)))
+            .zip(self.bx.chunks_exact(2).zip(self.by.chunks_exact(2)));
+        for ((o, (ax, ay)), (bx, by)) in chunks {
+            let t = terms(
+                pose,
+                threshold_sq,
+                (load(ax), load(ay)),
+                (load(bx), load(by)),
+            );
+            o.copy_from_slice(&t[0].to_array());
+            accumulate(&mut pairs, t);
+        }
+        let mut last = [0.0; 4];
+        if let Some(i) = self.len().checked_sub(1).filter(|i| i % 2 == 0) {
+            last = terms(
+                pose,
+                threshold_sq,
+                (self.ax[i], self.ay[i]),
+                (self.bx[i], self.by[i]),
+            );
+            out[i] = last[0];
+        }
+        totals(pairs, last)
+    }
+
     /// Inlier count and inlier residual sum `Σ r²` of `pose` for `r² < threshold_sq`.
     pub fn score(&self, pose: &Rigid, threshold_sq: f64) -> (usize, f64) {
         let kernel = InlierSums {
@@ -247,6 +331,16 @@ impl Matches {
         };
         let [count, sum] = self.sum(&self.ones, &kernel);
         (count as usize, sum)
+    }
+
+    /// `Σ wᵢ [r²ᵢ < threshold_sq]` under `pose`: with 0/1 weights, the inliers among a subset.
+    pub fn weighted_inliers(&self, pose: &Rigid, threshold_sq: f64, weights: &[f64]) -> usize {
+        let kernel = WeightedInliers {
+            pose: *pose,
+            threshold_sq,
+        };
+        let [count] = self.sum(weights, &kernel);
+        count.round() as usize
     }
 
     /// Weighted Kabsch with one weight `>= 0` per pair; `None` if the weights sum to zero (or
@@ -279,6 +373,11 @@ impl Matches {
     pub fn weighted_spread_in_b(&self, pose: &Rigid, weights: &[f64], mean: Vector2<f64>) -> f64 {
         let [spread] = self.sum(weights, &SpreadInB { pose: *pose, mean });
         spread
+    }
+
+    /// `[Σ w, Σ w b̃x, Σ w b̃y, Σ w ‖b̃‖²]` over the centred points `b̃` of frame b.
+    pub fn weighted_moments_b(&self, weights: &[f64]) -> [f64; 4] {
+        self.sum(weights, &MomentsB)
     }
 
     /// Mean squared distance of the points of frame a (equivalently of the `qᵢ`, a rigid image

@@ -38,7 +38,7 @@ use nalgebra::{Isometry2, Matrix3, Point2};
 pub use config::{EstimateConfig, Init, RansacConfig};
 pub use error::EstimateError;
 pub use loss::Loss;
-pub use ransac::SplitMix64;
+pub use ransac::{SplitMix64, DISTINCT_THRESHOLDS};
 
 use irls::refine_irls;
 use kabsch::Matches;
@@ -54,6 +54,12 @@ pub struct RobustEstimate {
     pub weights: Vec<f64>,
     /// Correspondences with `‖p_a − pose · p_b‖ <` the RANSAC threshold at the solution.
     pub inliers: usize,
+    /// Support of the best RANSAC hypothesis distinct from the winner (the start of IRLS):
+    /// among the drawn hypotheses that move the winner's inliers by more than
+    /// [`DISTINCT_THRESHOLDS`] thresholds (RMS), the most inliers, at the RANSAC threshold,
+    /// among the winner's RANSAC outliers. 0 when none was distinct, or the start is not
+    /// [`Init::Ransac`].
+    pub runner_up_inliers: usize,
     /// IRLS steps taken.
     pub iterations: usize,
     /// Whether the last IRLS step was shorter than the tolerance.
@@ -156,13 +162,13 @@ pub fn estimate_rigid_transform(
             .fit_all()
             .ok_or_else(|| EstimateError::Degenerate("no correspondences to fit".to_owned()))
     };
-    let start = match config.init {
+    let (start, runner_up_inliers) = match config.init {
         Init::Ransac => match ransac::ransac_rigid(&matches, &config.ransac) {
-            Some(pose) => pose,
-            None => fit_all()?,
+            Some(fit) => (fit.pose, fit.runner_up_inliers),
+            None => (fit_all()?, 0),
         },
-        Init::Kabsch => fit_all()?,
-        Init::Identity => matches.to_centred(&Isometry2::identity()),
+        Init::Kabsch => (fit_all()?, 0),
+        Init::Identity => (matches.to_centred(&Isometry2::identity()), 0),
     };
     let outcome = refine_irls(
         &matches,
@@ -191,6 +197,7 @@ pub fn estimate_rigid_transform(
         cov,
         weights: outcome.weights,
         inliers,
+        runner_up_inliers,
         iterations: outcome.iterations,
         converged: outcome.converged,
     })
@@ -376,6 +383,117 @@ mod tests {
         assert!(wrap_angle(0.0).abs() < 1e-15);
     }
 
+    /// `n_first` correspondences moved by `first` and `n_second < n_first` by `second` (the odd
+    /// ones among the first `2 n_second`), then `junk` ones whose points of frame a lie
+    /// anywhere on the footprint.
+    fn two_motions(
+        first: &Isometry2<f64>,
+        second: &Isometry2<f64>,
+        (n_first, n_second, junk): (usize, usize, usize),
+        seed: u64,
+    ) -> (Vec<Point2<f64>>, Vec<Point2<f64>>) {
+        let b = cloud(n_first + n_second + junk, seed);
+        let random = cloud(junk, seed ^ 0x5A5A);
+        let a = b
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let k = n_first + n_second;
+                if i >= k {
+                    random[i - k]
+                } else if i % 2 == 1 && i / 2 < n_second {
+                    second * p
+                } else {
+                    first * p
+                }
+            })
+            .collect();
+        (a, b)
+    }
+
+    fn runner_up_config(seed: u64) -> EstimateConfig {
+        EstimateConfig {
+            ransac: RansacConfig {
+                confidence: 0.999_999,
+                max_iterations: 5000,
+                runner_up_ratio: 0.2,
+                seed,
+                ..RansacConfig::default()
+            },
+            ..tight(Loss::Cauchy { c: 1.0 })
+        }
+    }
+
+    #[test]
+    fn runner_up_is_the_support_of_the_second_motion() -> Result<(), EstimateError> {
+        // A tile's print turned by a quarter about the cloud's middle explains 45 matches, the
+        // true motion 90: the winner is the true motion and the runner-up has the 45.
+        let truth = Isometry2::new(Vector2::new(0.3, -0.01), 0.02);
+        let turned = truth * Isometry2::new(Vector2::zeros(), std::f64::consts::FRAC_PI_2);
+        let (a, b) = two_motions(&truth, &turned, (90, 45, 30), 11);
+        let first: Vec<usize> = (0..135).filter(|i| i % 2 == 0 || i / 2 >= 45).collect();
+        assert_eq!(first.len(), 90);
+        let estimate = estimate_rigid_transform(&a, &b, &runner_up_config(3))?;
+        // The Cauchy kernel still gives the other motion's matches a weight of a few per cent.
+        let (dt, dtheta) = pose_error(&estimate, &truth);
+        assert!(dt < 1e-3 && dtheta < 1e-3, "{dt} m, {dtheta} rad");
+        assert!(
+            (90..=92).contains(&estimate.inliers),
+            "{}",
+            estimate.inliers
+        );
+        assert!(
+            (45..=47).contains(&estimate.runner_up_inliers),
+            "{estimate:?}"
+        );
+        // Without the runner-up ratio the sampling stops earlier but still meets it here, and
+        // the winner is the same.
+        let plain = estimate_rigid_transform(&a, &b, &tight(Loss::Cauchy { c: 1.0 }))?;
+        assert_eq!(plain.pose, estimate.pose);
+        assert!(plain.runner_up_inliers <= estimate.runner_up_inliers);
+        // The other starts draw no hypotheses.
+        for init in [Init::Kabsch, Init::Identity] {
+            let config = EstimateConfig {
+                init,
+                ..runner_up_config(3)
+            };
+            assert_eq!(
+                estimate_rigid_transform(&a, &b, &config)?.runner_up_inliers,
+                0
+            );
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn a_clean_motion_has_a_small_runner_up() -> Result<(), EstimateError> {
+        // One motion with up to 0.5 mm noise per coordinate (a tenth of the threshold) and 20 %
+        // junk: the distinct hypotheses are junk pairs' and close pairs of true matches turned
+        // by their noise, which explain hardly any match the winner does not.
+        let truth = Isometry2::new(Vector2::new(0.25, 0.05), -0.3);
+        let b = cloud(200, 21);
+        let jitter = cloud(200, 22);
+        let junk = cloud(40, 23);
+        let a: Vec<_> = b
+            .iter()
+            .zip(&jitter)
+            .enumerate()
+            .map(|(i, (p, j))| {
+                if i < 40 {
+                    junk[i]
+                } else {
+                    truth * p + Vector2::new(j.x / 0.6, j.y / 0.35) * 1e-3
+                }
+            })
+            .collect();
+        for seed in 0..8 {
+            let estimate = estimate_rigid_transform(&a, &b, &runner_up_config(seed))?;
+            assert!(estimate.inliers >= 150, "{estimate:?}");
+            assert!(estimate.runner_up_inliers <= 3, "seed {seed}: {estimate:?}");
+        }
+        Ok(())
+    }
+
     proptest! {
         #[test]
         fn known_pose_recovered_under_thirty_percent_outliers(
@@ -405,6 +523,41 @@ mod tests {
             let (dt, dtheta) = pose_error(&estimate, &truth);
             prop_assert!(dt < 1e-3 && dtheta < 0.05f64.to_radians(), "{} m, {} rad", dt, dtheta);
             prop_assert!(estimate.weights.iter().all(|w| (0.0..=1.0).contains(w)));
+        }
+
+        #[test]
+        fn runner_up_support_is_the_smaller_motions(
+            x in -1.0..1.0f64,
+            y in -1.0..1.0f64,
+            theta in -std::f64::consts::PI..std::f64::consts::PI,
+            shift in 0.05..0.5f64,
+            direction in -std::f64::consts::PI..std::f64::consts::PI,
+            n_first in 40usize..150,
+            share in 0.25..0.9f64,
+            junk in 0usize..40,
+            seed in any::<u64>(),
+        ) {
+            // The second motion shifts frame b's points by at least 5 cm (an alias one pattern
+            // period away), so no correspondence fits both.
+            let first = Isometry2::new(Vector2::new(x, y), theta);
+            let offset = Vector2::new(direction.cos(), direction.sin()) * shift;
+            let second = first * Isometry2::new(offset, 0.0);
+            let n_second = ((share * n_first as f64) as usize).max(10);
+            let (a, b) = two_motions(&first, &second, (n_first, n_second, junk), seed);
+            let estimate = estimate_rigid_transform(&a, &b, &runner_up_config(seed))
+                .map_err(|e| TestCaseError::fail(e.to_string()))?;
+            let (dt, dtheta) = pose_error(&estimate, &first);
+            if n_second < n_first {
+                // Cauchy still weighs the other motion's matches a little.
+                prop_assert!(dt < 1e-3 && dtheta < 1e-3, "{} m, {} rad", dt, dtheta);
+            }
+            let (big, small) = (n_first.max(n_second), n_first.min(n_second));
+            // Junk lands within 5 mm of a prediction by chance about once in a thousand.
+            prop_assert!((big..=big + 2).contains(&estimate.inliers), "{:?}", estimate);
+            prop_assert!(
+                (small..=small + 2).contains(&estimate.runner_up_inliers),
+                "{} and {}: {:?}", big, small, estimate
+            );
         }
     }
 }

@@ -4,11 +4,41 @@
 //! `a_j − a_i`, and the translation that maps the pair's midpoints. The best hypothesis (most
 //! inliers, then the smallest inlier residual sum) is refined by Kabsch over its inliers. The
 //! number of samples adapts to the best inlier ratio so far, as in OpenCV, up to a cap.
+//!
+//! Every drawn hypothesis is remembered with its inlier count, so that afterwards the support
+//! of the best hypothesis *distinct* from the winner (the runner-up) is known: on a floor that
+//! repeats, a wrong winner usually has the true motion close behind it, and a true winner on a
+//! clean floor has nothing. Distinct means moving the winner's inliers (points of frame b) by
+//! more than [`DISTINCT_THRESHOLDS`] RANSAC thresholds, root mean square; its support counts
+//! the matches it explains that the winner does not (its inliers among the winner's
+//! outliers), so a hypothesis of the winner's own motion turned by sample noise, which still
+//! explains the winner's matches around its sample, gets little. The runner-up is
+//! the best among the hypotheses drawn, and the adaptive sample count only aims at the
+//! winner; [`RansacConfig::runner_up_ratio`] makes it aim at a runner-up of that fraction of
+//! the winner's support as well.
 
 use nalgebra::UnitComplex;
 
 use crate::kabsch::{Matches, Rigid};
 use crate::RansacConfig;
+
+/// A hypothesis is distinct from the RANSAC winner when it moves the winner's inliers by more
+/// than this many RANSAC thresholds, root mean square (1.5 cm at the default 5 mm).
+///
+/// A point that is an inlier of both hypotheses is moved by less than two thresholds (each
+/// residual is below one), so beyond three a distinct hypothesis can explain only a minority of
+/// the winner's inliers: its support is other evidence. Hypotheses drawn from inlier pairs of
+/// the winner's own motion, whose sample noise turns them a little, stay within it.
+pub const DISTINCT_THRESHOLDS: f64 = 3.0;
+
+/// What RANSAC found: the refined winner (centred) and the runner-up's support.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct RansacFit {
+    /// The best hypothesis refined by Kabsch over its inliers.
+    pub pose: Rigid,
+    /// The runner-up's inliers among the winner's outliers (0 when none was distinct).
+    pub runner_up_inliers: usize,
+}
 
 /// SplitMix64 (Steele, Lea & Flood 2014): a tiny, fast, well-mixed generator, enough for
 /// drawing sample indices reproducibly without a `rand` dependency (the criterion benches
@@ -83,14 +113,16 @@ fn required_samples(inliers: usize, n: usize, confidence: f64, cap: usize) -> us
     }
 }
 
-/// The refined best RANSAC hypothesis (centred), or `None` when no sample yielded one (every
-/// drawn pair had coincident points). Needs at least two matches.
-pub(crate) fn ransac_rigid(matches: &Matches, config: &RansacConfig) -> Option<Rigid> {
+/// The refined best RANSAC hypothesis (centred) and the runner-up's support, or `None` when no
+/// sample yielded a hypothesis (every drawn pair had coincident points). Needs at least two
+/// matches.
+pub(crate) fn ransac_rigid(matches: &Matches, config: &RansacConfig) -> Option<RansacFit> {
     let n = matches.len();
     debug_assert!(n >= 2);
     let threshold_sq = config.threshold * config.threshold;
     let mut rng = SplitMix64::new(config.seed);
     let mut best: Option<(Rigid, usize, f64)> = None;
+    let mut hypotheses: Vec<(Rigid, usize)> = Vec::with_capacity(config.max_iterations.min(256));
     let mut needed = config.max_iterations;
     let mut drawn = 0;
     while drawn < needed {
@@ -102,23 +134,81 @@ pub(crate) fn ransac_rigid(matches: &Matches, config: &RansacConfig) -> Option<R
             continue;
         };
         let (count, sum) = matches.score(&pose, threshold_sq);
+        hypotheses.push((pose, count));
         let better = best.as_ref().is_none_or(|&(_, best_count, best_sum)| {
             count > best_count || (count == best_count && sum < best_sum)
         });
         if better {
             best = Some((pose, count, sum));
-            needed = required_samples(count, n, config.confidence, config.max_iterations);
+            // Sample for the winner, or for a runner-up with a fraction of its support.
+            let support = if config.runner_up_ratio > 0.0 {
+                ((config.runner_up_ratio * count as f64).ceil() as usize).max(2)
+            } else {
+                count
+            };
+            needed = required_samples(support, n, config.confidence, config.max_iterations);
         }
     }
     let (pose, count, _) = best?;
-    if count < 2 {
-        return Some(pose);
-    }
-    // Kabsch over the inliers of the best hypothesis.
-    let inlier = |r2: f64| if r2 < threshold_sq { 1.0 } else { 0.0 };
     let mut weights = vec![0.0; n];
-    matches.map_residuals_sq(&pose, inlier, &mut weights);
-    matches.fit(&weights)
+    let moments = matches.inliers_and_moments_b(&pose, threshold_sq, &mut weights);
+    let runner_up_inliers = runner_up(
+        matches,
+        &pose,
+        (&weights, moments),
+        &hypotheses,
+        config.threshold,
+    );
+    // Kabsch over the inliers of the best hypothesis.
+    let refined = if count < 2 {
+        Some(pose)
+    } else {
+        matches.fit(&weights)
+    };
+    refined.map(|pose| RansacFit {
+        pose,
+        runner_up_inliers,
+    })
+}
+
+/// The runner-up's support: among the `hypotheses` distinct from `winner` (see
+/// [`DISTINCT_THRESHOLDS`]; judged on the winner's inliers, given as 0/1 weights with their
+/// [`Matches::inliers_and_moments_b`] moments, or on all points when it has fewer than two),
+/// the most inliers among the winner's outliers. Hypotheses with no inlier beyond their own
+/// sample pair are no evidence and are skipped; 0 when no other is distinct.
+fn runner_up(
+    matches: &Matches,
+    winner: &Rigid,
+    (inlier_weights, moments): (&[f64], [f64; 4]),
+    hypotheses: &[(Rigid, usize)],
+    threshold: f64,
+) -> usize {
+    let moments = if moments[0] < 2.0 {
+        matches.weighted_moments_b(&vec![1.0; matches.len()])
+    } else {
+        moments
+    };
+    let limit_sq = (DISTINCT_THRESHOLDS * threshold).powi(2);
+    let mut distinct: Vec<&(Rigid, usize)> = hypotheses
+        .iter()
+        .filter(|(pose, count)| {
+            *count > 2 && pose.mean_displacement_sq(winner, &moments) > limit_sq
+        })
+        .collect();
+    // A hypothesis' support among the winner's outliers (its inliers less those it shares with
+    // the winner) is at most its inlier count: visit them from the most inliers down and stop
+    // when no later one can do better.
+    distinct.sort_unstable_by_key(|&&(_, count)| std::cmp::Reverse(count));
+    let threshold_sq = threshold * threshold;
+    let mut best = 0;
+    for &(pose, count) in distinct {
+        if count <= best {
+            break;
+        }
+        let shared = matches.weighted_inliers(&pose, threshold_sq, inlier_weights);
+        best = best.max(count.saturating_sub(shared));
+    }
+    best
 }
 
 #[cfg(test)]
@@ -173,5 +263,30 @@ mod tests {
         let b = [Point2::new(0.0, 0.0), Point2::new(1.0, 0.0)];
         assert!(hypothesis(&Matches::new(&a, &b), 0, 1).is_none());
         assert!(ransac_rigid(&Matches::new(&a, &b), &RansacConfig::default()).is_none());
+    }
+
+    #[test]
+    fn mean_displacement_matches_the_points() {
+        let b = [
+            Point2::new(0.1, 0.3),
+            Point2::new(-0.2, 0.05),
+            Point2::new(0.25, -0.1),
+            Point2::new(0.0, 0.2),
+        ];
+        let matches = Matches::new(&b, &b);
+        let first = Isometry2::new(Vector2::new(0.02, -0.01), 0.3);
+        let second = Isometry2::new(Vector2::new(-0.05, 0.04), -1.1);
+        let weights = [1.0, 0.0, 1.0, 1.0];
+        let moments = matches.weighted_moments_b(&weights);
+        let closed = matches
+            .to_centred(&first)
+            .mean_displacement_sq(&matches.to_centred(&second), &moments);
+        let direct: f64 = b
+            .iter()
+            .zip(weights)
+            .map(|(p, w)| w * (first * p - second * p).norm_squared())
+            .sum::<f64>()
+            / 3.0;
+        assert!((closed - direct).abs() < 1e-14, "{closed} vs {direct}");
     }
 }

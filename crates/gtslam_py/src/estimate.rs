@@ -2,7 +2,7 @@
 
 use gtslam_estimate::{
     estimate_rigid_transform, EstimateConfig, EstimateError, Init, Loss, RansacConfig,
-    RobustEstimate,
+    RobustEstimate, DISTINCT_THRESHOLDS,
 };
 use numpy::ndarray::{Array2, Dimension};
 use numpy::{
@@ -29,7 +29,8 @@ impl<T> IntoPyResult<T> for Result<T, EstimateError> {
 /// ``pose`` is (x, y, theta) in metres and radians, theta in (-pi, pi]; ``cov`` the 3x3
 /// covariance in GTSAM Pose2 tangent order (x, y, theta); ``weights`` the final IRLS weight of
 /// each correspondence; ``inliers`` the number of correspondences within the RANSAC threshold
-/// at the solution. ``pose, cov = estimate`` unpacks the first two.
+/// at the solution; ``runner_up_inliers`` that number for the best RANSAC hypothesis distinct
+/// from the winner. ``pose, cov = estimate`` unpacks the first two.
 #[pyclass(frozen, get_all, name = "RobustEstimate", module = "gtslam._core")]
 pub struct PyRobustEstimate {
     pose: (f64, f64, f64),
@@ -38,6 +39,7 @@ pub struct PyRobustEstimate {
     iterations: usize,
     converged: bool,
     inliers: usize,
+    runner_up_inliers: usize,
 }
 
 /// Marks a freshly created array read-only, so the frozen result cannot be mutated through it.
@@ -63,6 +65,7 @@ impl PyRobustEstimate {
             iterations: estimate.iterations,
             converged: estimate.converged,
             inliers: estimate.inliers,
+            runner_up_inliers: estimate.runner_up_inliers,
         })
     }
 }
@@ -87,9 +90,10 @@ impl PyRobustEstimate {
         let (x, y, theta) = self.pose;
         format!(
             "RobustEstimate(pose=(x={x:.6}, y={y:.6}, theta={theta:.6}), inliers={}/{}, \
-             iterations={}, converged={})",
+             runner_up_inliers={}, iterations={}, converged={})",
             self.inliers,
             self.weights.bind(py).len(),
+            self.runner_up_inliers,
             self.iterations,
             if self.converged { "True" } else { "False" },
         )
@@ -127,6 +131,7 @@ fn count(value: i64, name: &str) -> PyResult<usize> {
         seed = 0,
         max_iterations = 100,
         tolerance = 1e-10,
+        ransac_runner_up_ratio = 0.0,
     )
 )]
 fn estimate_transform_py(
@@ -143,6 +148,7 @@ fn estimate_transform_py(
     seed: i64,
     max_iterations: i64,
     tolerance: f64,
+    ransac_runner_up_ratio: f64,
 ) -> PyResult<PyRobustEstimate> {
     let a = convert::points(points_a, "points_a")?;
     let b = convert::points(points_b, "points_b")?;
@@ -155,6 +161,7 @@ fn estimate_transform_py(
             confidence: ransac_confidence,
             max_iterations: count(ransac_max_iterations, "ransac_max_iterations")?,
             seed: non_negative(seed, "seed")?,
+            runner_up_ratio: ransac_runner_up_ratio,
         },
         max_iterations: count(max_iterations, "max_iterations")?,
         tolerance,
@@ -169,5 +176,6 @@ fn estimate_transform_py(
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyRobustEstimate>()?;
     m.add_function(wrap_pyfunction!(estimate_transform_py, m)?)?;
+    m.add("RUNNER_UP_DISTINCT_THRESHOLDS", DISTINCT_THRESHOLDS)?;
     Ok(())
 }
