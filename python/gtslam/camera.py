@@ -71,6 +71,17 @@ class Camera:
         """Project ``(N, 2)`` pixel coordinates to floor points in the robot frame [m]."""
         return ground_points(pixels_px, self.K, self.T_RC, mode)
 
+    def pixel_from_floor(self) -> NDArray[np.float64]:
+        """The 3x3 homography taking floor points ``(x, y, 1)`` of the robot frame (the plane
+        z = 0) [m] to pixels ``(u, v, 1)``: the exact inverse of :meth:`ground_points`."""
+        robot_from_optical = self.T_RC[:3, :3] @ R_CO
+        optical_from_robot = robot_from_optical.T
+        t = -optical_from_robot @ self.T_RC[:3, 3]
+        return np.asarray(
+            self.K @ np.column_stack([optical_from_robot[:, 0], optical_from_robot[:, 1], t]),
+            np.float64,
+        )
+
     def footprint(self, mode: Literal["exact", "paper"] = "exact") -> NDArray[np.float64]:
         """The image's field of view on the floor: a ``(4, 2)`` CCW polygon, robot frame [m]."""
         return footprint(self.K, self.T_RC, self.width, self.height, mode)
