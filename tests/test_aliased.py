@@ -48,28 +48,31 @@ def test_paths_have_low_overlap_steps(name: str) -> None:
 
 def test_aliased_floor_is_seeded_and_its_tiles_repeat() -> None:
     def floor() -> NDArray[np.uint8]:
-        return make_floor(2.4, 1.2, 0.002, np.random.default_rng(3), "aliased").texels
+        return make_floor(3.0, 1.2, 0.002, np.random.default_rng(3), "aliased").texels
 
     texels = floor()
     np.testing.assert_array_equal(texels, floor())
     gray = texels.mean(axis=2)
-    # The right half is tiled: columns of grout every tile period are darker than the tiles.
+    # Right of the threshold (within 5 % of the width of the middle) the floor is tiled:
+    # columns of grout every tile period are darker than the tiles.
     right = gray[:, gray.shape[1] * 3 // 5 :]
     profile = right.mean(axis=0)
     period = TILE_M / 0.002
-    dark = np.flatnonzero(profile < profile.mean() - 15)  # grout lines are dark
-    lines = dark[np.concatenate([[True], np.diff(dark) > 1])]
-    assert len(lines) >= 3
-    np.testing.assert_allclose(np.diff(lines), period, atol=2)
-    # Tile prints recur: some pair of distinct tiles has the same print up to a quarter turn.
-    side = round((TILE_M - 2 * GROUT_M) / 0.002) - 20
-    start = int(lines[0]) + 12
-    rows = gray.shape[0]
+    centred = profile - profile.mean()
+    lags = np.arange(60, 240)
+    autocorrelation = [np.mean(centred[:-lag] * centred[lag:]) for lag in lags]
+    assert lags[int(np.argmax(autocorrelation))] == pytest.approx(period, abs=2)
+    assert max(autocorrelation) > 0.5 * np.mean(centred**2)
+    # Tile prints recur: some pair of distinct tiles has the same print up to quarter turns.
+    first_column = int(np.argmin(profile[: round(period)]))
+    first_row = int(np.argmin(right.mean(axis=1)[: round(period)]))
+    side = round((TILE_M - 2 * GROUT_M) / 0.002) - 20  # inside a tile, clear of the bevel
     patches = []
-    for c0 in range(start, right.shape[1] - side, round(period)):
-        for r0 in range(10, rows - side - 10, round(period) // 2):
+    for c0 in range(first_column + 12, right.shape[1] - side, round(period)):
+        for r0 in range(first_row + 12, right.shape[0] - side, round(period)):
             patch = right[r0 : r0 + side, c0 : c0 + side]
             patches.append((patch - patch.mean()) / patch.std())
+    assert len(patches) >= 6
     best = 0.0
     for i, p in enumerate(patches):
         for q in patches[i + 1 :]:
