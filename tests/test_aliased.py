@@ -83,11 +83,12 @@ def test_aliased_floor_is_seeded_and_its_tiles_repeat() -> None:
 
 def test_tiny_aliased_provokes_a_wrong_but_confident_odometry_fit() -> None:
     """Successive frames of the tiny aliased preset, matched and fitted as the default
-    profile's odometry does (HEAD at commit 1480633): at least one fit is off by more than
-    1 cm or 1 deg although its covariance is tight and most of its matches are inliers."""
+    profile's odometry does (unchanged since commit 1480633): at least one accepted fit is off
+    by more than 1 cm or 1 deg although it has as many inliers as the median right fit and a
+    covariance as tight as a right fit's, so neither tells it apart."""
     config = Config.default("kld")
     scene = Scene(PRESETS["tiny-aliased"], 0)
-    confident_wrong = []
+    fits = []  # (wrong, inliers, sigma_m)
     for session in range(len(scene.preset.frames)):
         previous = None
         for image, pose in scene.frames(session):
@@ -110,12 +111,15 @@ def test_tiny_aliased_provokes_a_wrong_but_confident_odometry_fit() -> None:
                     error = relative_pose(truth, np.array(estimate.pose))
                     wrong = math.hypot(*error[:2]) > 0.01 or abs(math.degrees(error[2])) > 1
                     sigma_m = math.sqrt(float(np.linalg.eigvalsh(estimate.cov[:2, :2]).max()))
-                    if (
-                        wrong
-                        and estimate.inliers >= 10
-                        and estimate.inliers >= 0.5 * len(matches)
-                        and sigma_m < 0.005
-                    ):
-                        confident_wrong.append((session, estimate))
+                    fits.append((wrong, estimate.inliers, sigma_m))
             previous = (features, pose)
-    assert confident_wrong
+    right = [(inliers, sigma) for wrong, inliers, sigma in fits if not wrong]
+    median_inliers = float(np.median([inliers for inliers, _ in right]))
+    loosest_sigma = max(sigma for _, sigma in right)
+    confident_wrong = [
+        (inliers, sigma)
+        for wrong, inliers, sigma in fits
+        if wrong and inliers >= median_inliers and sigma <= loosest_sigma
+    ]
+    assert len(right) >= len(fits) // 2
+    assert confident_wrong, fits

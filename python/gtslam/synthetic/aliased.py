@@ -3,10 +3,10 @@
 Real floors repeat, and on a repeating floor a fit can be consistent and wrong. This floor
 has two kinds of repetition, side by side with a metal threshold strip between them:
 
-* **Quilted stone** (x below the threshold): the gravel photo quilted from a handful of
-  fixed crops (*stamps*), each laid at a random rotation and at exactly the photo's scale,
-  so every stamp recurs, rigidly, in many places and at many rotations. No fine grain or
-  mottling is added on top: nothing but the seams tells one copy from another.
+* **Quilted stone** (x below the threshold): the gravel photo quilted in 0.6 m patches cut
+  from a handful of fixed places (*stamps*), each laid at a random rotation and at exactly
+  the photo's scale, so every stamp recurs, rigidly, in many places and at many rotations. No
+  fine grain or mottling is added on top: nothing but the seams tells one copy from another.
 * **Printed tiles** (x above it): square glazed tiles on a grid with recessed grout lines,
   each printed with one of a few stone designs (crops of the same photo) turned by a random
   multiple of 90°, as stone-look tiles are. Wherever two tiles share a design, a translation
@@ -28,11 +28,12 @@ from gtslam.synthetic.floor import RELIEF_SCALE, Floor, smooth_noise
 from gtslam.synthetic.quilt import load_photo, quilt
 
 #: Texels per photo pixel (1.2 mm at the small presets' 0.7 mm texels, as the quilted photo
-#: floors; coarser gravel on the tiny presets' coarser floor) and the side of the square
-#: patches of the quilt [m].
-TEXELS_PER_PHOTO_PIXEL, STAMP_M = 1.7, 0.3
+#: floors, so the 512-pixel photo spans 0.61 m; coarser gravel on the tiny presets' coarser
+#: floor) and the side of the square patches of the quilt [m]: at the small presets nearly the
+#: whole photo, so that a stamp's copies share a large area of identical stones.
+TEXELS_PER_PHOTO_PIXEL, STAMP_M = 1.7, 0.6
 #: Distinct stamps of the quilted stone, and its log-brightness contrast and colour (BGR).
-STAMPS, STONE_GAIN = 5, 0.32
+STAMPS, STONE_GAIN = 8, 0.32
 STONE_BGR = (96.0, 106.0, 116.0)
 #: Tile period (tile plus grout) [m], grout width [m], distinct print designs, print contrast,
 #: tile colour (BGR), grout colour (BGR), bevel width [m] and darkening, per-tile shade (sd).
@@ -66,19 +67,23 @@ def make_aliased_floor(
     split_m = float(rng.uniform(-0.05, 0.05)) * (x[-1] - x[0])
     split = int(np.searchsorted(x, split_m))
     width = max(1, round(THRESHOLD_M / texel_m))
+    # Independent streams, so that each part's settings leave the others' draws alone.
+    stone_rng, tile_rng, detail_rng = rng.spawn(3)
 
     stone = quilt(
         photo,
         (rows, max(split, 1)),
         texels_per_pixel,
         texel_m,
-        rng,
+        stone_rng,
         patch_m=STAMP_M,
         scales=(1.0, 1.0),
         mirror=False,
         sources=STAMPS,
     )
-    tiles, grout, gloss_tiles = _tiles(photo, (rows, cols - split), texels_per_pixel, texel_m, rng)
+    tiles, grout, gloss_tiles = _tiles(
+        photo, (rows, cols - split), texels_per_pixel, texel_m, tile_rng
+    )
 
     log_bright = np.zeros(shape, np.float32)
     log_bright[:, :split] = stone[:, :split] * np.float32(STONE_GAIN)
@@ -86,10 +91,10 @@ def make_aliased_floor(
     relief = np.zeros(shape, np.float32)
     relief[:, :split] = log_bright[:, :split]  # stones have relief; glazed tiles are flat
     relief[:, split:] = grout * np.float32(-0.4)  # the grout lies lower
-    speckle = smooth_noise(rng, shape, max(SPECKLE_M / texel_m, 0.35))
+    speckle = smooth_noise(detail_rng, shape, max(SPECKLE_M / texel_m, 0.35))
     cv2.scaleAdd(speckle, SPECKLE_GAIN, log_bright, dst=log_bright)
     del speckle
-    shading = smooth_noise(rng, shape, SHADING_M / texel_m)
+    shading = smooth_noise(detail_rng, shape, SHADING_M / texel_m)
     cv2.scaleAdd(shading, SHADING_GAIN, log_bright, dst=log_bright)
     del shading
     np.exp(log_bright, out=log_bright)
@@ -108,7 +113,7 @@ def make_aliased_floor(
         )
     # The brushed metal threshold strip, centred on the split.
     lo, hi = max(0, split - width // 2), min(cols, split - width // 2 + width)
-    brushed = 1.0 + 0.04 * smooth_noise(rng, (rows, max(hi - lo, 1)), 0.6)[:, : hi - lo]
+    brushed = 1.0 + 0.04 * smooth_noise(detail_rng, (rows, max(hi - lo, 1)), 0.6)[:, : hi - lo]
     for channel in range(3):
         texels[:, lo:hi, channel] = np.clip(THRESHOLD_BGR[channel] * brushed, 0, 255)
 
