@@ -149,7 +149,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         in_gap = np.array([r["gap"] == gap for r in judged])
         p, n = ncc[in_gap & ~wrong], ncc[in_gap & wrong]
         if len(p) and len(n):
-            lines.append(f"gap {gap}: {len(p)} true, {len(n)} wrong, AUC {auc(p, n):.3f}")
+            lines.append(
+                f"gap {gap}: {len(p)} true, {len(n)} wrong, AUC {auc(p, n):.3f}; above the best "
+                f"wrong NCC ({n.max():.3f}) {np.mean(p > n.max()):.1%} of the true fits remain"
+            )
     print("\n".join(lines))
     if args.dataset is not None:
         print(cost(args.dataset, args.repeats))
