@@ -20,11 +20,12 @@ from gtslam.commands.synth import FLOOR_CHOICES, PRESET_CHOICES
 from gtslam.se2 import transform_polygons
 from gtslam.synthetic import PRESET_NAMES, PRESETS, Scene, generate_dataset
 from gtslam.synthetic import generate as generate_module
-from gtslam.synthetic.floor import FLOOR_STYLES, Floor, floor_bounds, make_floor
+from gtslam.synthetic.floor import FLOOR_STYLES, floor_bounds, make_floor
 from gtslam.synthetic.glare import Ceiling, CeilingMap
 from gtslam.synthetic.presets import PAPER_RIG
 from gtslam.synthetic.render import Renderer, pixel_from_world
 from gtslam.synthetic.rig import Rig
+from gtslam.synthetic.surface import Floor
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -205,7 +206,9 @@ def test_paths_follow_the_papers_protocol(name: str) -> None:
         turns = np.abs([relative_pose(a, b)[2] for a, b in itertools.pairwise(path)])
         assert np.degrees(turns).max() <= 30.0 + 1e-9
     overlaps_arr = np.array(overlaps)
-    assert overlaps_arr.min() >= 0.25
+    # The paper's protocol leaves at least a quarter; the aliased presets' hard steps less.
+    hard = preset.path.low_overlap_probability > 0
+    assert overlaps_arr.min() >= (preset.path.low_overlap[0] - 0.02 if hard else 0.25)
     assert np.mean(overlaps_arr <= 0.5) >= 0.95
     starts = np.array([path[0] for path in scene.paths])
     assert np.ptp(starts[:, 0]) < 0.15

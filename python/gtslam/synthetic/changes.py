@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.synthetic.floor import Floor, smooth_noise
+from gtslam.synthetic.surface import Floor, smooth_noise
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,15 +10,15 @@ vectorised NumPy and OpenCV on seeded noise.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam.synthetic.aliased import make_aliased_floor
 from gtslam.synthetic.quilt import PHOTOS, load_photo, quilt
+from gtslam.synthetic.surface import RELIEF_SCALE, Floor, smooth_noise
 
 #: Yarn colours of the tweed (BGR): charcoal, mid grey and warm light grey in equal shares, and
 #: beige flecks on the texels where a fourth field exceeds :data:`FLECK_THRESHOLD` (about 4 %).
@@ -27,8 +27,9 @@ FLECK_THRESHOLD = 1.75
 #: Fleck size: standard deviation of their noise filter [m].
 FLECK_M = 0.0008
 
-#: Floor styles of :func:`make_floor`: the procedural carpet, or a quilted photo.
-FLOOR_STYLES = ("carpet", *PHOTOS)
+#: Floor styles of :func:`make_floor`: the procedural carpet, a quilted photo, or the aliased
+#: floor of quilted stone stamps and printed tiles (:mod:`gtslam.synthetic.aliased`).
+FLOOR_STYLES = ("carpet", *PHOTOS, "aliased")
 #: Quilted photos: the floor size of one photo pixel [m], the log-brightness contrast of the
 #: photo and the floor's base colour (BGR, a grey-brown stone).
 PHOTO_PIXEL_M, PHOTO_GAIN = 0.0012, 0.3
@@ -39,93 +40,12 @@ TUFT_M, TUFT_SHARPNESS, TUFT_GAIN = 0.0011, 1.6, 0.34
 #: Further fine octaves of the relief: (standard deviation of the Gaussian filter [m],
 #: log-brightness amplitude): texel-level grain and fibre clumps.
 RELIEF_OCTAVES_M = ((0.0004, 0.10), (0.0025, 0.12))
-#: int8 units per unit of log-brightness in :attr:`Floor.relief`.
-RELIEF_SCALE = 180.0
 #: Shading octaves from mottling to dye-lot and soiling variation over metres.
 SHADING_OCTAVES_M = ((0.005, 0.10), (0.02, 0.07), (0.08, 0.05), (0.35, 0.06))
 #: Yarn colour regions: standard deviation of their noise filter [m].
 YARN_M = 0.0016
 #: Per-channel amplitude of the slow colour drift over the floor.
 TINT_M, TINT_GAIN = 0.25, 0.035
-
-
-@dataclass(frozen=True, eq=False)
-class Floor:
-    """A floor texture lying in the world plane z = 0.
-
-    ``texels`` is ``(rows, cols, 3)`` BGR uint8. Texel ``(r, c)`` covers world x in
-    ``[x0 + c·texel_m, x0 + (c + 1)·texel_m)`` and y in ``[y0 + r·texel_m, y0 + (r + 1)·texel_m)``
-    with ``(x0, y0) = origin_m``, so rows grow with world y (an image viewer shows the floor
-    mirrored top to bottom). ``relief`` is the ``(rows, cols)`` int8 fine-scale height of the
-    pile, which tape laid on the floor follows, and ``gloss`` the ``(rows, cols)`` uint8
-    specular reflectance (0 matte carpet, 255 a mirror). ``texels`` and ``gloss`` are writable:
-    floor changes are painted into them in place.
-    """
-
-    texels: NDArray[np.uint8]
-    relief: NDArray[np.int8]
-    gloss: NDArray[np.uint8]
-    texel_m: float
-    origin_m: tuple[float, float]
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """``(rows, cols)`` in texels."""
-        rows, cols = self.relief.shape
-        return rows, cols
-
-    @property
-    def bounds_m(self) -> tuple[float, float, float, float]:
-        """``(x_min, y_min, x_max, y_max)`` of the floor in the world [m]."""
-        rows, cols = self.shape
-        x0, y0 = self.origin_m
-        return x0, y0, x0 + cols * self.texel_m, y0 + rows * self.texel_m
-
-    def world_from_texel(self) -> NDArray[np.float64]:
-        """3x3 matrix taking texel-centre coordinates ``(c, r, 1)`` to world ``(x, y, 1)`` [m]."""
-        s = self.texel_m
-        x0, y0 = self.origin_m
-        return np.array([[s, 0.0, x0 + 0.5 * s], [0.0, s, y0 + 0.5 * s], [0.0, 0.0, 1.0]])
-
-    def texel_from_world(self) -> NDArray[np.float64]:
-        """3x3 matrix taking world ``(x, y, 1)`` [m] to texel coordinates ``(c, r, 1)``."""
-        s = self.texel_m
-        x0, y0 = self.origin_m
-        return np.array([[1 / s, 0.0, -x0 / s - 0.5], [0.0, 1 / s, -y0 / s - 0.5], [0.0, 0.0, 1.0]])
-
-
-def smooth_noise(
-    rng: np.random.Generator, shape: tuple[int, int], sigma_texels: float
-) -> NDArray[np.float32]:
-    """White noise filtered by a Gaussian of ``sigma_texels``, with zero mean and unit variance.
-
-    Wide filters run on a coarse grid (spacing about sigma / 1.5) that is then upsampled
-    bicubically, so an octave costs about one full-size resize. Full-resolution octaves start
-    from uniform bytes, which the filter turns nearly Gaussian at a fraction of the cost.
-    """
-    rows, cols = shape
-    step = max(1, int(sigma_texels / 1.5))
-    grid_shape = (rows // step + 2, cols // step + 2)
-    sigma = sigma_texels / step
-    kernel = cv2.getGaussianKernel(2 * math.ceil(4 * sigma) + 1, sigma, cv2.CV_32F)
-    white: NDArray[np.uint8] | NDArray[np.float32]
-    if step == 1:
-        white = rng.integers(0, 256, grid_shape, dtype=np.uint8)
-    else:
-        white = rng.standard_normal(grid_shape, dtype=np.float32)
-    grid = cv2.sepFilter2D(white, cv2.CV_32F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
-    del white
-    sample = grid[:: max(1, grid_shape[0] // 256), :: max(1, grid_shape[1] // 256)]
-    mean, std = float(sample.mean()), max(float(sample.std()), 1e-12)
-    if step == 1:
-        field = np.asarray(grid, np.float32)[:rows, :cols]
-    else:
-        field = np.asarray(
-            cv2.resize(grid, (cols, rows), interpolation=cv2.INTER_CUBIC), np.float32
-        )
-    field -= np.float32(mean)
-    field *= np.float32(1.0 / std)
-    return field
 
 
 def floor_bounds(
@@ -148,13 +68,17 @@ def make_floor(
     ``"carpet"`` (the default) is the procedural tweed carpet. ``"gravel"`` and ``"grass"``
     quilt scikit-image's CC0 photo of that name (:func:`~gtslam.synthetic.quilt.quilt`; it repeats,
     which is the point: a hard case for place recognition) and add the carpet's unique
-    texel-level grain and shading on top. The size is rounded to whole texels and the floor is
-    centred on the world origin (:func:`floor_bounds`). Deterministic for the state of ``rng``.
+    texel-level grain and shading on top. ``"aliased"`` repeats on purpose, without that unique
+    detail (:func:`~gtslam.synthetic.aliased.make_aliased_floor`). The size is rounded to whole
+    texels and the floor is centred on the world origin (:func:`floor_bounds`). Deterministic
+    for the state of ``rng``.
     """
     if style not in FLOOR_STYLES:
         raise ValueError(f"unknown floor style {style!r}; choose one of {', '.join(FLOOR_STYLES)}")
     shape = _shape(width_m, height_m, texel_m)
     x_min, y_min, _, _ = floor_bounds(width_m, height_m, texel_m)
+    if style == "aliased":
+        return make_aliased_floor(shape, texel_m, (x_min, y_min), rng)
 
     def octave(sigma_m: float) -> NDArray[np.float32]:
         return smooth_noise(rng, shape, max(sigma_m / texel_m, 0.35))

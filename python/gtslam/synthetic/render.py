@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from gtslam.camera import R_CO, Camera
 from gtslam.se2 import to_matrix4
-from gtslam.synthetic.floor import Floor
 from gtslam.synthetic.glare import CeilingMap
+from gtslam.synthetic.surface import Floor
 
 #: 256 equally likely values of a unit normal variable (its quantiles at (i + 0.5) / 256),
 #: rescaled to unit variance: drawing bytes and looking them up is much faster than sampling.
