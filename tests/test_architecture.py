@@ -11,9 +11,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from gtslam import Config, Dataset, Slam
+from gtslam import Config, Dataset, MapError, Slam
 from gtslam.cli import main
 from gtslam.evaluation.names import label
+from gtslam.graph import PoseGraph
 from gtslam.methods import METHODS, Method, method
 from gtslam.signals import NoSignal, NoTracker, SignalData, SignalTracker
 from numpy.typing import NDArray
@@ -262,3 +263,31 @@ def test_every_cited_section_of_the_method_resolves_to_a_heading() -> None:
                 outside.append(f"{path.name}: {name}")
     assert outside == []
     assert unresolved == []
+
+
+@pytest.mark.parametrize(
+    ("raised", "expected"), [(TypeError("a bug"), TypeError), (ValueError("bad data"), MapError)]
+)
+def test_replay_turns_only_stored_data_errors_into_map_errors(
+    raised: Exception,
+    expected: type[Exception],
+    tiny_dataset: Dataset,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    path = tmp_path / "map.db"
+    with Slam.create(path, Config.default("kld"), tiny_dataset.camera) as slam:
+        slam.new_session(0)
+        for frame in tiny_dataset.sessions[0][:3]:
+            slam.insert_frame(frame.image(), prior=frame.pose if frame.index == 0 else None)
+
+    def fail(self: PoseGraph, op: object) -> None:
+        raise raised
+
+    monkeypatch.setattr(PoseGraph, "apply", fail)
+    with pytest.raises(expected) as caught:
+        Slam.open(path, readonly=True)
+    if expected is MapError:
+        assert "frame 0 cannot be replayed: bad data" in str(caught.value)
+    else:
+        assert caught.value is raised
