@@ -1,11 +1,12 @@
-//! Criterion benchmarks of the robust SE(2) estimator on 1 000 matches, 40 % of them false.
+//! Criterion benchmarks of the robust SE(2) estimator on 1 000 matches, 40 % of them false,
+//! and on 250 matches of an aliased floor (the true step, an alias a quarter turn away, junk).
 #![allow(missing_docs)]
 
 use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gtslam_bench::SplitMix64;
-use gtslam_estimate::{estimate_rigid_transform, EstimateConfig, Init, Loss};
+use gtslam_estimate::{estimate_rigid_transform, EstimateConfig, Init, Loss, RansacConfig};
 use nalgebra::{Isometry2, Point2, Vector2};
 
 const MATCHES: usize = 1000;
@@ -90,5 +91,54 @@ fn bench_estimate(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_estimate);
+/// 250 matches between successive frames of a floor that repeats: 90 of the true step, 60 of an
+/// alias (a tile's print a quarter turn away), 100 false; 0.2 mm noise.
+fn aliased_matches() -> (Vec<Point2<f64>>, Vec<Point2<f64>>) {
+    let mut rng = SplitMix64::new(9);
+    let truth = Isometry2::new(Vector2::new(0.33, -0.01), 0.02);
+    let alias = truth * Isometry2::new(Vector2::new(0.05, 0.02), std::f64::consts::FRAC_PI_2);
+    let points_b: Vec<_> = (0..250).map(|_| point(&mut rng)).collect();
+    let points_a = points_b
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let jitter = Vector2::new(noise(&mut rng, 2e-4), noise(&mut rng, 2e-4));
+            match i {
+                0..90 => truth * p + jitter,
+                90..150 => alias * p + jitter,
+                _ => truth * point(&mut rng),
+            }
+        })
+        .collect();
+    (points_a, points_b)
+}
+
+fn bench_runner_up(c: &mut Criterion) {
+    let (points_a, points_b) = aliased_matches();
+    let mut group = c.benchmark_group("estimate_250_matches_aliased");
+    for ratio in [0.0, 0.5] {
+        let config = EstimateConfig {
+            loss: Loss::Cauchy { c: 1.0 },
+            sigma: 0.005,
+            ransac: RansacConfig {
+                runner_up_ratio: ratio,
+                ..RansacConfig::default()
+            },
+            ..EstimateConfig::default()
+        };
+        let estimate = estimate_rigid_transform(&points_a, &points_b, &config);
+        assert!(
+            matches!(&estimate, Ok(e) if e.inliers >= 90 && e.runner_up_inliers >= 60),
+            "{estimate:?}"
+        );
+        group.bench_function(format!("ransac/cauchy/runner_up_ratio_{ratio}"), |b| {
+            b.iter(|| {
+                estimate_rigid_transform(black_box(&points_a), black_box(&points_b), &config)
+            });
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench_estimate, bench_runner_up);
 criterion_main!(benches);
