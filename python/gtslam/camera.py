@@ -6,10 +6,11 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gtslam._arrays import as_float64
 from gtslam.geometry import footprint, ground_points
+from gtslam.se2 import to_matrix4
 
 #: Rotation taking optical-frame vectors (x right, y down, z along the axis) to the camera body
 #: frame (x along the optical axis, y left, z up); docs/method.md §1.3.
@@ -74,12 +75,21 @@ class Camera:
     def pixel_from_floor(self) -> NDArray[np.float64]:
         """The 3x3 homography taking floor points ``(x, y, 1)`` of the robot frame (the plane
         z = 0) [m] to pixels ``(u, v, 1)``: the exact inverse of :meth:`ground_points`."""
-        robot_from_optical = self.T_RC[:3, :3] @ R_CO
-        optical_from_robot = robot_from_optical.T
-        t = -optical_from_robot @ self.T_RC[:3, 3]
-        return np.asarray(
-            self.K @ np.column_stack([optical_from_robot[:, 0], optical_from_robot[:, 1], t]),
-            np.float64,
+        return self.pixel_from_plane()
+
+    def pixel_from_plane(
+        self, world_from_robot: ArrayLike = (0.0, 0.0, 0.0), plane_z_m: float = 0.0
+    ) -> NDArray[np.float64]:
+        """The 3x3 homography taking points ``(X, Y, 1)`` of the horizontal plane
+        z = ``plane_z_m`` [m, world] to pixels ``(u, v, 1)``, the robot at the planar pose
+        ``world_from_robot`` (x, y, theta). Pixel coordinates follow OpenCV: integer values are
+        pixel centres."""
+        world_from_camera = to_matrix4(world_from_robot) @ self.T_RC
+        rotation = world_from_camera[:3, :3] @ R_CO  # optical frame in the world
+        optical_from_world = np.hstack([rotation.T, -rotation.T @ world_from_camera[:3, 3:]])
+        projection = self.K @ optical_from_world
+        return np.column_stack(
+            [projection[:, 0], projection[:, 1], projection[:, 2] * plane_z_m + projection[:, 3]]
         )
 
     def footprint(self, mode: Literal["exact", "paper"] = "exact") -> NDArray[np.float64]:

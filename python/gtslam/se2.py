@@ -9,10 +9,13 @@ the robot frame to the world, ``a_from_b`` is the pose of frame b in frame a (GT
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
-import gtsam
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    import gtsam
 
 __all__ = [
     "as_array",
@@ -32,6 +35,8 @@ def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
 
     Raises ``ValueError`` unless the pose is three finite numbers.
     """
+    import gtsam  # only the graph needs GTSAM: the array helpers stay light to import
+
     if isinstance(pose, gtsam.Pose2):
         values = np.array([pose.x(), pose.y(), pose.theta()])
     else:

@@ -19,8 +19,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.camera import R_CO, Camera
-from gtslam.se2 import to_matrix4
+from gtslam.camera import Camera
 from gtslam.synthetic.glare import CeilingMap
 from gtslam.synthetic.surface import Floor
 
@@ -37,19 +36,8 @@ SAMPLES_PER_TEXEL = 1.5
 def pixel_from_world(
     camera: Camera, pose: tuple[float, float, float], plane_z_m: float = 0.0
 ) -> NDArray[np.float64]:
-    """3x3 homography taking points ``(X, Y, 1)`` of the horizontal plane z = ``plane_z_m``
-    (default: the floor) [m, world] to pixels ``(u, v, 1)``.
-
-    ``pose`` is the robot's ``(x, y, theta)`` in the world. Pixel coordinates follow OpenCV:
-    integer values are pixel centres.
-    """
-    world_from_camera = to_matrix4(pose) @ camera.T_RC
-    rotation = world_from_camera[:3, :3] @ R_CO  # optical frame in the world
-    optical_from_world = np.hstack([rotation.T, -rotation.T @ world_from_camera[:3, 3:]])
-    projection = camera.K @ optical_from_world
-    return np.column_stack(
-        [projection[:, 0], projection[:, 1], projection[:, 2] * plane_z_m + projection[:, 3]]
-    )
+    """:meth:`Camera.pixel_from_plane` of ``camera`` with the robot at ``pose``."""
+    return camera.pixel_from_plane(pose, plane_z_m)
 
 
 @dataclass(frozen=True, slots=True)
