@@ -37,11 +37,13 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
-from gtslam import Camera, Config, Dataset, EstimationError, estimate_transform
+from gtslam import Camera, Config, Dataset, EstimationError
 from gtslam.features import Features, extract_features
 from gtslam.geometry import overlap_area
 from gtslam.matching import match_features
 from gtslam.photometric import Thumbnail, photometric_agreement, thumbnail
+from gtslam.registration import robust_fit
+from gtslam.se2 import between, transform_points
 from numpy.typing import NDArray
 
 #: A fit is wrong when it is farther than this from the true step (the issue's definition).
@@ -76,29 +78,11 @@ Pose = tuple[float, float, float]
 Frames = Iterator[tuple[int, Iterator[tuple[NDArray[np.uint8], Pose]]]]
 
 
-def relative_pose(
-    a: Sequence[float] | NDArray[np.float64], b: Sequence[float] | NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Pose ``(x, y, theta)`` of robot pose ``b`` in robot pose ``a`` (theta wrapped)."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], math.tau)])
-
-
-def transform(
-    pose: Sequence[float] | NDArray[np.float64], points: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """``points`` (N, 2) of frame b in frame a for ``pose`` = b in a."""
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    moved: NDArray[np.float64] = points @ np.array([[c, s], [-s, c]]) + np.asarray(pose[:2])
-    return moved
-
-
 def footprint_overlap(camera: Camera, a_from_b: NDArray[np.float64]) -> float:
     """Fraction of the footprint that frame b's footprint covers of frame a's."""
     polygon = camera.footprint()
     area = overlap_area(polygon, polygon)
-    return overlap_area(polygon, transform(a_from_b, polygon)) / area
+    return overlap_area(polygon, transform_points(a_from_b, polygon)) / area
 
 
 def pair_row(
@@ -110,7 +94,7 @@ def pair_row(
     """The CSV row (without session, frame, gap) of one pair: ``first`` is the query
     (earlier) frame, as in odometry."""
     (query, thumb_a, pose_a), (train, thumb_b, pose_b) = first, second
-    truth = relative_pose(pose_a, pose_b)
+    truth = between(pose_a, pose_b)
     row: dict[str, float | int | str] = {name: "" for name in COLUMNS}
     row.update(
         true_x=truth[0],
@@ -125,27 +109,18 @@ def pair_row(
     threshold = config.estimator.ransac_threshold_m
     if len(matches) >= 1:
         points_a, points_b = matches.points(query, train)
-        residual = np.linalg.norm(points_a - transform(truth, points_b), axis=1)
+        residual = np.linalg.norm(points_a - transform_points(truth, points_b), axis=1)
         row["true_support"] = int(np.sum(residual < threshold))
     if len(matches) < config.loop.min_matches:
         return row
     try:
-        estimate = estimate_transform(
-            points_a,
-            points_b,
-            loss=config.estimator.loss,
-            c=config.estimator.c,
-            sigma_m=config.estimator.sigma_m,
-            init=config.estimator.init,
-            ransac_threshold_m=threshold,
-            max_iterations=config.estimator.max_iterations,
-        )
+        estimate = robust_fit(points_a, points_b, config.estimator)
     except EstimationError:
         return row
     cov = np.asarray(estimate.cov, np.float64)
     accepted = bool(np.all(np.isfinite(cov)) and np.all(np.linalg.eigvalsh(cov) > 0))
     pose = estimate.pose
-    error = relative_pose(truth, pose)
+    error = between(truth, pose)
     error_m, error_deg = math.hypot(error[0], error[1]), abs(math.degrees(error[2]))
     agreement = photometric_agreement(thumb_a, thumb_b, pose, camera)
     row.update(

@@ -9,21 +9,14 @@ import math
 import numpy as np
 import pytest
 from gtslam import Config, overlap_area, overlap_areas
-from gtslam.estimate import estimate_transform
 from gtslam.features import extract_features
 from gtslam.matching import match_features
-from gtslam.se2 import transform_polygons
+from gtslam.registration import robust_fit
+from gtslam.se2 import between, transform_polygons
 from gtslam.synthetic import PRESETS, Scene
 from gtslam.synthetic.aliased import GROUT_M, TILE_M
 from gtslam.synthetic.floor import make_floor
 from numpy.typing import NDArray
-
-
-def relative_pose(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Pose of b in a's frame, (x, y, theta) with theta wrapped to (-pi, pi]."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    dx, dy = b[0] - a[0], b[1] - a[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, math.remainder(b[2] - a[2], math.tau)])
 
 
 @pytest.mark.parametrize("name", ["tiny-aliased", "small-aliased"])
@@ -98,17 +91,9 @@ def test_tiny_aliased_provokes_a_wrong_but_confident_odometry_fit() -> None:
                 matches = match_features(features_a, features, config.matcher.ratio)
                 if len(matches) >= config.loop.min_matches:
                     points_a, points_b = matches.points(features_a, features)
-                    estimate = estimate_transform(
-                        points_a,
-                        points_b,
-                        loss=config.estimator.loss,
-                        c=config.estimator.c,
-                        sigma_m=config.estimator.sigma_m,
-                        init=config.estimator.init,
-                        ransac_threshold_m=config.estimator.ransac_threshold_m,
-                    )
-                    truth = relative_pose(np.array(pose_a), np.array(pose))
-                    error = relative_pose(truth, np.array(estimate.pose))
+                    estimate = robust_fit(points_a, points_b, config.estimator)
+                    truth = between(np.array(pose_a), np.array(pose))
+                    error = between(truth, np.array(estimate.pose))
                     wrong = math.hypot(*error[:2]) > 0.01 or abs(math.degrees(error[2])) > 1
                     sigma_m = math.sqrt(float(np.linalg.eigvalsh(estimate.cov[:2, :2]).max()))
                     fits.append((wrong, estimate.inliers, sigma_m))

@@ -11,14 +11,14 @@ from time import perf_counter
 import numpy as np
 from numpy.typing import ArrayLike
 
-from gtslam.config import Config
+from gtslam.config import Config, EstimatorConfig
 from gtslam.errors import EstimationError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.features import Features
 from gtslam.matching import match_features
 from gtslam.records import Reason, StageTimes
 
-__all__ = ["Registration", "register"]
+__all__ = ["Registration", "register", "robust_fit"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -49,19 +49,9 @@ def register(query: Features, train: Features, config: Config, times: StageTimes
     if count < config.loop.min_matches:
         return Registration(count, None, "few-matches")
     points_query, points_train = matches.points(query, train)
-    settings = config.estimator
     tick = perf_counter()
     try:
-        estimate = estimate_transform(
-            points_query,
-            points_train,
-            loss=settings.loss,
-            c=settings.c,
-            sigma_m=settings.sigma_m,
-            init=settings.init,
-            ransac_threshold_m=settings.ransac_threshold_m,
-            max_iterations=settings.max_iterations,
-        )
+        estimate = robust_fit(points_query, points_train, config.estimator)
     except EstimationError:
         return Registration(count, None, "estimation-failed")
     finally:
@@ -69,6 +59,23 @@ def register(query: Features, train: Features, config: Config, times: StageTimes
     if not _positive_definite(estimate.cov):
         return Registration(count, None, "estimation-failed")
     return Registration(count, estimate, "accepted")
+
+
+def robust_fit(
+    points_query: ArrayLike, points_train: ArrayLike, settings: EstimatorConfig
+) -> RobustEstimate:
+    """:func:`gtslam.estimate_transform` of matched floor points with the estimator settings
+    of a configuration: ``query_from_train`` (``EstimationError`` for degenerate geometry)."""
+    return estimate_transform(
+        points_query,
+        points_train,
+        loss=settings.loss,
+        c=settings.c,
+        sigma_m=settings.sigma_m,
+        init=settings.init,
+        ransac_threshold_m=settings.ransac_threshold_m,
+        max_iterations=settings.max_iterations,
+    )
 
 
 def _positive_definite(cov: ArrayLike) -> bool:
