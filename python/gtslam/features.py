@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.errors import ConfigError
+from gtslam.imagefile import MAX_IMAGE_PIXELS
 from gtslam.imaging import to_gray
 
 if TYPE_CHECKING:
@@ -118,8 +119,6 @@ class OrbConfig:
         """Why the image pyramid does not fit a ``width`` x ``height`` image (its smallest
         level under a pixel, its largest over :data:`gtslam.imagefile.MAX_IMAGE_PIXELS`), or
         ``None``."""
-        from gtslam.imagefile import MAX_IMAGE_PIXELS
-
         shrink = float(self.scale_factor) ** (self.levels - 1 - self.first_level)
         if min(width, height) / shrink < 1.0:
             return (

@@ -25,6 +25,7 @@ from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
 from gtslam.driver import dataset_sources, drive
 from gtslam.errors import DatasetError
+from gtslam.features import extract_features
 from gtslam.place import Vocabulary, training_problem
 from gtslam.records import FrameRecord, LoopRecord
 from gtslam.slam import Slam
@@ -145,8 +146,6 @@ def dataset_vocabulary(
     when the first session is too small or featureless to train one (the :class:`Slam` then
     trains one from its frames once they allow, :meth:`Slam.new_session`)."""
     from tqdm import tqdm
-
-    from gtslam.features import extract_features
 
     if not config.policy.closes_loops:
         return None
