@@ -16,7 +16,7 @@ from gtslam.cli import main
 from gtslam.evaluation.names import label
 from gtslam.graph import PoseGraph
 from gtslam.methods import METHODS, Method, method
-from gtslam.signals import NoSignal, NoTracker, SignalData, SignalTracker
+from gtslam.signals import NoSignal, SignalData, SignalTracker
 from numpy.typing import NDArray
 
 PACKAGE = Path(__file__).resolve().parents[1] / "python" / "gtslam"
@@ -167,7 +167,7 @@ def test_every_method_comes_from_the_table() -> None:
         method("nope")
 
 
-class _BrightnessTracker(NoTracker):
+class _BrightnessTracker(SignalTracker):
     """The toy signal's state: a frame's score is its mean gray level / 255, and a loop's
     covariance is scaled by 1 + the score."""
 

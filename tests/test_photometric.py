@@ -16,6 +16,7 @@ from gtslam.photometric import (
     thumbnail_factor,
     warp_thumbnail,
 )
+from gtslam.se2 import compose
 from gtslam.synthetic import PRESETS, Scene
 from gtslam.synthetic.aliased import TILE_M
 from gtslam.synthetic.presets import PAPER_RIG, TINY_RIG
@@ -23,12 +24,6 @@ from gtslam.synthetic.render import pixel_from_world
 from numpy.typing import NDArray
 
 Pose = tuple[float, float, float]
-
-
-def compose(a: Pose, b: Pose) -> Pose:
-    """Pose ``b`` (given in frame ``a``) in the world, for ``a`` in the world."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return (a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2])
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +36,7 @@ def aliased_pairs() -> dict[str, tuple[Thumbnail, Thumbnail, Pose, Camera]]:
     pairs = {}
     for name, start in (("tiles", (0.7, 0.1, 0.3)), ("stone", (-0.7, 0.1, 0.3))):
         a = scene.renderer.render(floor, start, rng)
-        b = scene.renderer.render(floor, compose(start, STEP), rng)
+        b = scene.renderer.render(floor, tuple(compose(start, STEP)), rng)
         pairs[name] = (thumbnail(a), thumbnail(b), STEP, scene.camera)
     return pairs
 

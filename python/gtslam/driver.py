@@ -103,7 +103,7 @@ def drive(
     priors: PriorPolicy = first_frame_priors,
     progress: bool = True,
     label: str = "frames",
-    where: object = "",
+    where: object = None,
 ) -> dict[int, NDArray[np.float64]]:
     """Feed ``sources`` to ``slam`` in order and return every session's snapshot.
 
@@ -127,7 +127,8 @@ def drive(
         if source.session in stored and (source.session != last or position > 0):
             held = ", ".join(f"{k} ({n} frames)" for k, n in stored.items())
             raise MapError(
-                f"session {source.session} is already in map {where}, which holds sessions "
+                f"session {source.session} is already in "
+                f"{'the map' if where is None else f'map {where}'}, which holds sessions "
                 f"{held}; feed sessions it does not hold (the last one, {last}, may be "
                 "continued first)"
             )

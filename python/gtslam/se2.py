@@ -22,7 +22,6 @@ __all__ = [
     "between",
     "compose",
     "pose2",
-    "rotation",
     "to_matrix4",
     "transform_points",
     "transform_polygons",
@@ -54,12 +53,6 @@ def as_array(pose: gtsam.Pose2) -> NDArray[np.float64]:
 def wrap_angle(theta_rad: float) -> float:
     """``theta_rad`` wrapped to (-pi, pi]."""
     return math.atan2(math.sin(theta_rad), math.cos(theta_rad))
-
-
-def rotation(theta_rad: float) -> NDArray[np.float64]:
-    """The 2x2 rotation matrix of angle ``theta_rad``."""
-    c, s = math.cos(theta_rad), math.sin(theta_rad)
-    return np.array([[c, -s], [s, c]])
 
 
 def compose(a_from_b: ArrayLike, b_from_c: ArrayLike) -> NDArray[np.float64]:

@@ -25,7 +25,6 @@ __all__ = [
     "JihSignal",
     "KldSignal",
     "NoSignal",
-    "NoTracker",
     "SignalData",
     "SignalTracker",
     "TextureSettings",
@@ -48,94 +47,58 @@ class TextureSettings(Protocol):
 SignalData = tuple[NDArray[np.uint64] | None, bytes | None]
 
 
-class SignalTracker(Protocol):
-    """A signal's state in one map."""
+class SignalTracker:
+    """A signal's state in one map. This base keeps nothing: frames score NaN and loops keep
+    their covariance; each signal's tracker overrides what it measures."""
 
     def add_frame(self, session: int, data: SignalData) -> float:
         """Take a new frame's data; returns its per-frame score (NaN when there is none)."""
-        ...
-
-    def restore_frame(self, gray_png: bytes | None) -> None:
-        """Take a stored frame's data back when a map is reopened."""
-        ...
-
-    def restore_baseline(self, session: int, counts: NDArray[np.uint64]) -> None:
-        """Take a stored baseline back when a map is reopened."""
-        ...
-
-    def baseline_to_store(self, session: int) -> NDArray[np.uint64] | None:
-        """The baseline counts to store with a frame of ``session`` (``None``: nothing)."""
-        ...
-
-    def cov_scale(
-        self, frame: int, session: int, candidate: int, cand_session: int, score: float
-    ) -> float:
-        """The factor a loop's covariance is multiplied by (``score`` is the frame's own)."""
-        ...
-
-
-class TextureSignal(Protocol):
-    """A method's texture signal (one of :class:`NoSignal`, :class:`KldSignal`,
-    :class:`JihSignal`)."""
-
-    #: Whether the signal scores every frame (per-frame scores, wear maps).
-    @property
-    def scores_frames(self) -> bool: ...
-
-    def check(self, image: object) -> None:
-        """Raise ``ValueError`` if the signal cannot use ``image`` (e.g. colour needed)."""
-        ...
-
-    def observe(self, image: NDArray[np.uint8]) -> SignalData:
-        """What the signal keeps of one image."""
-        ...
-
-    def tracker(self, texture: TextureSettings) -> SignalTracker:
-        """Fresh per-map state."""
-        ...
-
-
-class NoTracker:
-    """A tracker that keeps nothing: frames score NaN and loops keep their covariance (the
-    base of the other trackers)."""
-
-    def add_frame(self, session: int, data: SignalData) -> float:
         return math.nan
 
     def restore_frame(self, gray_png: bytes | None) -> None:
-        pass
+        """Take a stored frame's data back when a map is reopened."""
 
     def restore_baseline(self, session: int, counts: NDArray[np.uint64]) -> None:
-        pass
+        """Take a stored baseline back when a map is reopened."""
 
     def baseline_to_store(self, session: int) -> NDArray[np.uint64] | None:
+        """The baseline counts to store with a frame of ``session`` (``None``: nothing)."""
         return None
 
     def cov_scale(
         self, frame: int, session: int, candidate: int, cand_session: int, score: float
     ) -> float:
+        """The factor a loop's covariance is multiplied by (``score`` is the frame's own)."""
         return 1.0
 
 
 @dataclass(frozen=True, slots=True)
-class NoSignal:
-    """No texture signal: loops keep the estimator's covariance."""
+class TextureSignal:
+    """A method's texture signal. This base is no signal (loops keep the estimator's
+    covariance); :class:`KldSignal` and :class:`JihSignal` override what they measure."""
 
     @property
     def scores_frames(self) -> bool:
+        """Whether the signal scores every frame (per-frame scores, wear maps)."""
         return False
 
     def check(self, image: object) -> None:
-        pass
+        """Raise ``ValueError`` if the signal cannot use ``image`` (e.g. colour needed)."""
 
     def observe(self, image: NDArray[np.uint8]) -> SignalData:
+        """What the signal keeps of one image."""
         return None, None
 
     def tracker(self, texture: TextureSettings) -> SignalTracker:
-        return NoTracker()
+        """Fresh per-map state."""
+        return SignalTracker()
 
 
-class _KldTracker(NoTracker):
+#: The methods without a texture signal hold this one.
+NoSignal = TextureSignal
+
+
+class _KldTracker(SignalTracker):
     """The pooled baseline of the first session a frame arrived in, and each frame's KLD
     against it (0 inside the baseline session)."""
 
@@ -172,7 +135,7 @@ class _KldTracker(NoTracker):
 
 
 @dataclass(frozen=True, slots=True)
-class KldSignal:
+class KldSignal(TextureSignal):
     """Paper §III-B: the KL divergence of a frame's intensity histogram (per BGR channel, or
     of the gray image with ``gray``) from the pooled histogram of the map's first session;
     a loop's covariance is scaled by ``1 + KLD``."""
@@ -205,7 +168,7 @@ class KldSignal:
         return _KldTracker(texture)
 
 
-class _JihTracker(NoTracker):
+class _JihTracker(SignalTracker):
     """Every frame's gray image, for the joint-intensity histogram of a candidate pair."""
 
     def __init__(self, texture: TextureSettings) -> None:
@@ -235,16 +198,9 @@ class _JihTracker(NoTracker):
 
 
 @dataclass(frozen=True, slots=True)
-class JihSignal:
+class JihSignal(TextureSignal):
     """Paper §III-D: the symmetry of the joint intensity histogram of the two gray images of a
     loop between sessions; the loop's covariance is divided by ``JIH + 1e-20``."""
-
-    @property
-    def scores_frames(self) -> bool:
-        return False
-
-    def check(self, image: object) -> None:
-        pass
 
     def observe(self, image: NDArray[np.uint8]) -> SignalData:
         from gtslam.imaging import encode_gray_png
