@@ -59,8 +59,8 @@ class MapState:
         vectors: dict[int, BowVector] = {}
         if finished is not None and finished.frames:
             fresh_maps = config.policy.loop_scope == "many"
-            so_far = [frame for track in self.sessions.values() for frame in track.frames]
-            vectors = self.places.train(so_far, self.features, not fresh_maps)
+            every_frame = range(len(self.features))  # frame ids are 0, 1, ... in order
+            vectors = self.places.train(every_frame, self.features, not fresh_maps)
             if fresh_maps:
                 self.finished[finished.session_id] = self.graph.poses(finished.frames)
                 self.graph = PoseGraph(config.backend, log=log)
