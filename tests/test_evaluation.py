@@ -82,10 +82,21 @@ def test_rmse_rejects_missing_estimates() -> None:
         rmse({0: np.zeros((2, 3)), 1: np.zeros((0, 3))}, truth)
     with pytest.raises(ValueError, match="2 estimates for 3"):
         rmse({0: np.zeros((2, 3)), 1: np.zeros((2, 3))}, truth)
-    gap = np.zeros((3, 3))
-    gap[1, 0] = np.nan
-    with pytest.raises(ValueError, match="session 1: frame 1 has no estimate"):
-        rmse({0: np.zeros((2, 3)), 1: gap}, truth)
+
+
+def test_rmse_scores_the_located_frames_and_counts_them() -> None:
+    """A frame without an estimate (NaN: not on the map) is not scored; ``located`` is the
+    fraction of frames with one, and no located frame gives NaN errors."""
+    truth = {0: np.zeros((2, 3)), 1: np.zeros((3, 3))}
+    estimates = {0: np.array([[3.0, 4.0, 0.0], [0.0, 0.0, 0.0]]), 1: np.full((3, 3), np.nan)}
+    estimates[1][2] = (0.0, 0.0, 0.1)
+    scores = rmse(estimates, truth)
+    assert scores["located"] == pytest.approx(3 / 5)
+    assert scores["position_rmse_m"] == pytest.approx(np.sqrt(25 / 3))
+    assert scores["orientation_rmse_deg"] == pytest.approx(np.degrees(np.sqrt(0.01 / 3)))
+    nothing = rmse({0: np.full((2, 3), np.nan)}, {0: truth[0]})
+    assert nothing["located"] == 0.0
+    assert np.isnan(nothing["position_rmse_m"])
 
 
 def test_rmse_matches_evo_on_random_trajectories(rng: np.random.Generator) -> None:
@@ -102,14 +113,19 @@ def test_markdown_table_shape_and_rounding() -> None:
     document = {
         "position_rmse_m": {"kld@paper": 0.123456},
         "orientation_rmse_deg": {"kld@paper": 1.23456},
+        "located": {"kld@paper": 0.98765},
         "per_session": {"kld@paper": {"0": pair, "4": pair}},
         "final_graph": {"kld@paper": pair},
     }
     lines = markdown_table(document).splitlines()
-    assert lines[0].split(" | ")[1:3] == ["Position RMSE [m]", "Orientation RMSE [deg]"]
+    assert lines[0].split(" | ")[1:4] == [
+        "Position RMSE [m]",
+        "Orientation RMSE [deg]",
+        "Located [%]",
+    ]
     assert "Session 4 [m / deg]" in lines[0]
     assert lines[2] == (
-        "| KLD [paper] | 0.1235 | 1.235 | 0.1235 / 1.235 | 0.1235 / 1.235 | 0.1235 / 1.235 |"
+        "| KLD [paper] | 0.1235 | 1.235 | 98.8 | 0.1235 / 1.235 | 0.1235 / 1.235 | 0.1235 / 1.235 |"
     )
 
 

@@ -78,6 +78,7 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
     assert set(document) == {
         "position_rmse_m",
         "orientation_rmse_deg",
+        "located",
         "per_session",
         "final_graph",
     }
@@ -89,7 +90,9 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
             s: file_interface.read_tum_trajectory_file(report / method / f"poses_s{s}.tum")
             for s in truth
         }
-        # evo reads the TUM files: APE without alignment, pooled over all sessions
+        # evo reads the TUM files (the located frames, by index): APE without alignment,
+        # pooled over all sessions
+        located = {s: t.timestamps.astype(int) for s, t in estimates.items()}
         planar = {
             s: np.column_stack(
                 [
@@ -99,17 +102,19 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
             )
             for s, t in estimates.items()
         }
-        position, orientation = evo_rmse(planar, truth)
+        seen = {s: truth[s][located[s]] for s in truth}
+        position, orientation = evo_rmse(planar, seen)
         assert document["position_rmse_m"][method] == pytest.approx(position, rel=1e-9)
         assert document["orientation_rmse_deg"][method] == pytest.approx(orientation, rel=1e-9)
         assert list(document["per_session"][method]) == sessions
         for s in truth:
-            one = evo_rmse({s: planar[s]}, {s: truth[s]})
+            one = evo_rmse({s: planar[s]}, {s: seen[s]})
             got = document["per_session"][method][str(s)]
             assert (got["position_rmse_m"], got["orientation_rmse_deg"]) == pytest.approx(one)
         final = read_columns(report / method / "poses_final.csv")
         assert document["final_graph"][method]["position_rmse_m"] >= 0
         assert len(final["x"]) == tiny_dataset.frame_count
+        assert document["located"][method] == pytest.approx(np.isfinite(final["x"]).mean())
 
     table = (report / paths.TABLE_MD).read_text().splitlines()
     assert len(table) == 2 + len(METHODS)
@@ -117,7 +122,8 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         cells = [c.strip() for c in line.strip("|").split("|")]
         assert float(cells[1]) == round(document["position_rmse_m"][method], 4)
         assert float(cells[2]) == round(document["orientation_rmse_deg"][method], 3)
-        pairs = [tuple(map(float, c.split(" / "))) for c in cells[3:]]
+        assert float(cells[3]) == round(100 * document["located"][method], 1)
+        pairs = [tuple(map(float, c.split(" / "))) for c in cells[4:]]
         expected = [document["per_session"][method][s] for s in sessions]
         expected.append(document["final_graph"][method])
         assert pairs == [
@@ -167,7 +173,10 @@ def test_wear_maps(report: Path, tiny_dataset: Dataset) -> None:
         cells = read_columns(report / paths.floor_wear_csv(method))
         kld = read_columns(report / method / "frames.csv")
         later = kld["session"] != tiny_dataset.sessions[0].session
-        assert cells["frames"].sum() == np.isfinite(kld["kld"][later]).sum()
+        # the heat map places a frame at its end-of-session estimate: located ones only
+        snapshot = read_columns(report / method / "poses.csv")
+        placed = later & np.isfinite(snapshot["x"])
+        assert cells["frames"].sum() == np.isfinite(kld["kld"][placed]).sum()
         np.testing.assert_allclose(cells["x_max_m"] - cells["x_min_m"], 0.25)
         np.testing.assert_allclose(cells["y_max_m"] - cells["y_min_m"], 0.25)
         assert (cells["mean_kld"] >= 0).all()

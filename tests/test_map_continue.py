@@ -52,9 +52,14 @@ def _assert_same_map(a: Slam, b: Slam) -> None:
         assert x.pose == y.pose
         if x.cov is not None:
             np.testing.assert_array_equal(x.cov, y.cov)
-    assert [(r.frame, r.session, r.index, r.odometry) for r in a.frames()] == [
-        (r.frame, r.session, r.index, r.odometry) for r in b.frames()
-    ]
+
+    def verdicts(slam: Slam) -> list[tuple[object, ...]]:
+        return [
+            (r.frame, r.session, r.index, r.odometry, r.reason, r.inliers, r.matches, r.step)
+            for r in slam.frames()
+        ] + [(r.odometry_from, r.fragment) for r in slam.frames()]
+
+    assert verdicts(a) == verdicts(b)
 
 
 @pytest.mark.parametrize(
@@ -89,6 +94,16 @@ def test_reopened_map_continues_like_one_process(
             _feed(slam, tiny_dataset, frames[begin:end])
     with Slam.open(path, readonly=True) as stored:
         _assert_same_map(reference, stored)
+        if profile == "default":
+            # tiny breaks into fragments (docs/method.md §10), and some join the map later:
+            # the replay restores both the floating ones and the joins
+            records = stored.frames()
+            poses = np.vstack([stored.poses()[k] for k in stored.poses()])
+            later = [r.frame for r in records if r.fragment > 0]
+            assert later
+            assert np.isnan(poses[later, 0]).any()
+            if method != "original-many" and config.policy.loop_scope != "none":
+                assert np.isfinite(poses[later, 0]).any()
         assert [r.source for r in stored.frames()] == [
             (s, tiny_dataset.sessions[s][f].index) for s, f in frames
         ]

@@ -4,6 +4,7 @@ always gets a clear error and never loses what is already stored."""
 from __future__ import annotations
 
 import contextlib
+import json
 import math
 import shutil
 import sqlite3
@@ -98,11 +99,33 @@ def test_file_layout(stored_map: Path, vocabulary: Vocabulary, tiny_dataset: Dat
         first = extract_features(tiny_dataset.sessions[0][0].image(), tiny_dataset.camera)
         assert rows[0][3] == len(first)
         assert rows[0][4] == first.descriptors.tobytes()
-        kinds = [r[0] for r in db.execute("SELECT kind FROM factors ORDER BY seq")]
+        ops = db.execute("SELECT kind, graph FROM factors ORDER BY seq").fetchall()
+        kinds = [kind for kind, _ in ops]
         # frame 0: its prior, its guess and one back-end update; then odometry factors
         assert kinds[:3] == ["prior", "guess", "update"]
         assert kinds[3:6] == ["between", "guess", "update"]
-        assert kinds.count("update") == 9  # one iSAM2 update per kld frame
+        # one iSAM2 update of the map's graph per kld frame (a fragment's graph has its own)
+        assert ops.count(("update", -1)) == 9
+        assert {graph for _, graph in ops} - {-1} == {
+            key_a
+            for kind, key_a in db.execute("SELECT kind, key_a FROM factors")
+            if kind == "fragment"
+        }
+        cells = db.execute("SELECT verdict, track, part, thumbnail, thumbnail_shape FROM frames")
+        for verdict, track, part, thumb, shape in cells:
+            assert set(json.loads(verdict)) == {
+                "reason",
+                "inliers",
+                "matches",
+                "from",
+                "step",
+                "fragment",
+            }
+            assert set(json.loads(track)) == {"verified", "pending", "has_step", "fragments"}
+            rows_px, cols_px, factor = json.loads(shape)
+            assert len(thumb) == rows_px * cols_px <= 7000
+            assert factor >= 1
+            assert isinstance(part, int)
     finally:
         db.close()
 
@@ -496,14 +519,20 @@ def test_newer_format_is_refused(map_copy: Path) -> None:
         Slam.open(map_copy)
 
 
-def test_development_format_1_is_refused(map_copy: Path) -> None:
-    assert FORMAT_VERSION == 2
+@pytest.mark.parametrize("version", ["1", "2"])
+def test_older_formats_are_refused_naming_both_versions(map_copy: Path, version: str) -> None:
+    """Format 2 maps lack the fit checks' verdicts, thumbnails and fragments; format 1 came
+    from development builds. Both are refused, read-only too, and the file is untouched."""
+    assert FORMAT_VERSION == 3
     with sqlite3.connect(map_copy) as db:
-        db.execute("UPDATE meta SET value = '1' WHERE key = 'format_version'")
+        db.execute("UPDATE meta SET value = ? WHERE key = 'format_version'", (version,))
     db.close()
+    before = map_copy.read_bytes()
     for readonly in (True, False):
-        with pytest.raises(MapError, match="older development version of gtslam"):
+        message = f"map format version {version} was written by an older gtslam .*format 3"
+        with pytest.raises(MapError, match=message):
             Slam.open(map_copy, readonly=readonly)
+    assert map_copy.read_bytes() == before
 
 
 def test_store_errors_are_gtslam_errors() -> None:

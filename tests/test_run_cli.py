@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 import math
 from pathlib import Path
+from typing import get_args
 
 import numpy as np
 import pytest
 from gtslam import Config, Dataset
 from gtslam.cli import main
-from gtslam.runner import LOOP_COLUMNS, POSE_COLUMNS, TIME_COLUMNS
+from gtslam.records import Reason
+from gtslam.runner import FRAME_COLUMNS, LOOP_COLUMNS, POSE_COLUMNS, TIME_COLUMNS
 
 
 def _rows(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
@@ -31,16 +33,27 @@ def test_run_writes_every_file(
     argv = ["run", str(tiny_dataset.root), "--method", method, "--out", str(out)]
     assert main([*argv, *flags, "--no-progress"]) == 0
     frames = [(s.session, f.index) for s in tiny_dataset.sessions for f in s]
+    records = _rows(out / "frames.csv", FRAME_COLUMNS)
+    assert [(int(r["session"]), int(r["frame"])) for r in records] == frames
     for name in ("poses.csv", "poses_final.csv"):
         rows = _rows(out / name, POSE_COLUMNS)
         assert [(int(r["session"]), int(r["frame"])) for r in rows] == frames
-        assert all(math.isfinite(float(r[k])) for r in rows for k in ("x", "y", "theta"))
+        # one row per frame: numbers where located, "nan" in all three where not
+        for row in rows:
+            values = [row[k] for k in ("x", "y", "theta")]
+            assert all(math.isfinite(float(v)) for v in values) or values == ["nan"] * 3
+    final = _rows(out / "poses_final.csv", POSE_COLUMNS)
+    assert [r["attached"] == "1" for r in records] == [r["x"] != "nan" for r in final]
+    if flags[:2] == ["--profile", "paper"]:
+        assert all(r["attached"] == "1" for r in records)  # the fallback locates every frame
+    else:
+        assert {"ok", "fragment"} <= {r["odometry"] for r in records}  # tiny breaks apart
     poses = _rows(out / "poses.csv", POSE_COLUMNS)
     for session in tiny_dataset.sessions:
+        mine = [r for r in poses if int(r["session"]) == session.session and r["x"] != "nan"]
         tum = np.loadtxt(out / f"poses_s{session.session}.tum", ndmin=2)
-        assert tum.shape == (len(session), 8)
-        np.testing.assert_array_equal(tum[:, 0], [f.index for f in session])
-        mine = [r for r in poses if int(r["session"]) == session.session]
+        assert tum.shape == (len(mine), 8)  # TUM lists the located frames only
+        np.testing.assert_array_equal(tum[:, 0], [int(r["frame"]) for r in mine])
         np.testing.assert_allclose(tum[:, 1], [float(r["x"]) for r in mine])
         theta = np.array([float(r["theta"]) for r in mine])
         np.testing.assert_allclose(tum[:, 3:6], 0.0)
@@ -70,13 +83,7 @@ def test_run_with_config_file(tiny_dataset: Dataset, tmp_path: Path) -> None:
     assert (config.method, config.loop.window_frames) == ("overlap", 5)
     loops = _rows(out / "loops.csv", LOOP_COLUMNS)
     assert loops  # a 5-frame window lets intra-session candidates through
-    assert {r["reason"] for r in loops} <= {
-        "accepted",
-        "no-overlap",
-        "few-matches",
-        "estimation-failed",
-        "covariance",
-    }
+    assert {r["reason"] for r in loops} <= set(get_args(Reason))
 
 
 def test_run_without_method_is_a_usage_error(tiny_dataset: Dataset, tmp_path: Path) -> None:

@@ -185,6 +185,30 @@ def test_frames_csv_records_every_fallback_and_the_run_ends_with_a_summary(
     fragments = sum(r["odometry"] in ("first", "boundary-skipped") for r in frames)
     assert fallbacks > 0  # the paper profile's estimator fails on some of the tiny frames
     summary = capsys.readouterr().out.strip().splitlines()[-1]
-    assert summary.startswith(f"36 frames in 3 sessions, {fallbacks} odometry fallbacks, ")
+    assert summary.startswith(
+        f"36 frames in 3 sessions, 36 on the map, {fallbacks} odometry fallbacks, "
+    )
     assert f", {fragments} fragments, loops 0 accepted / 0 rejected, " in summary
     assert summary.endswith(" s")
+
+
+def test_a_run_without_loops_says_which_frames_can_never_attach(
+    tiny_dataset: Dataset, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Default profile, odometry only: the frames no verified step joins stay in fragments,
+    frames.csv says which (attached 0, with the reason of the failed fit), and the summary
+    says they can never attach."""
+    out = tmp_path / "out"
+    assert _run(tiny_dataset.root, out) == 0
+    frames = _rows(out / "frames.csv")
+    loose = [r for r in frames if r["attached"] == "0"]
+    assert loose
+    assert all(r["fragment"] != "0" for r in loose)
+    starts = [r for r in frames if r["odometry"] == "fragment"]
+    assert starts
+    assert all(r["reason"] not in ("accepted", "link") for r in starts)
+    assert all(r["reason"] == "accepted" for r in frames if r["odometry"] == "ok")
+    summary = capsys.readouterr().out.strip().splitlines()[-1]
+    on_map = len(frames) - len(loose)
+    assert summary.startswith(f"36 frames in 3 sessions, {on_map} on the map, 0 odometry ")
+    assert f"; {len(loose)} frames in fragments that cannot attach (no loops)" in summary

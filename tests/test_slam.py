@@ -10,7 +10,7 @@ from gtslam import Config, Dataset, Slam
 from gtslam.config import PROFILES
 from gtslam.features import extract_features
 from gtslam.methods import METHODS
-from gtslam.metrics import orientation_rmse_deg, position_rmse_m
+from gtslam.metrics import located_fraction, orientation_rmse_deg, position_rmse_m
 from gtslam.place import Vocabulary
 from gtslam.runner import RunResult, run_dataset
 
@@ -47,29 +47,45 @@ def test_every_method_runs_on_tiny(
     for session in tiny_dataset.sessions:
         for poses in (result.snapshots, result.final):
             assert poses[session.session].shape == (len(session), 3)
-            assert np.isfinite(poses[session.session]).all()
         # the ground-truth prior (variance 1e-5) pins each session's first frame
         first = result.snapshots[session.session][0]
         assert math.hypot(*(first[:2] - session[0].pose[:2])) < 0.01
-    # The tiny preset's 320x180 images give only 3-14 matches per successive pair, so some
-    # odometry steps fall back to the previous transform: measured RMSE 0.41 m for every method
-    # in both profiles (no loop passes the 30-frame window in 36 frames but one candidate).
-    assert position_rmse_m(result.snapshots, truth) < 0.6
-    assert orientation_rmse_deg(result.snapshots, truth) < 15.0
     statuses = [r.odometry for r in result.frames]
     firsts = [statuses[i] for i in (0, 12, 24)]
-    if profile == "paper" and method != "original-many":
-        assert set(firsts[1:]) <= {"boundary", "boundary-skipped"}
+    if profile == "paper":
+        # The tiny preset's 320x180 images give only 0-14 matches per successive pair, so
+        # some odometry steps fall back to the previous transform: measured RMSE 0.41 m for
+        # every method (no loop passes the 30-frame window in 36 frames but one candidate).
+        for poses in (result.snapshots, result.final):
+            assert all(np.isfinite(p).all() for p in poses.values())
+        assert position_rmse_m(result.snapshots, truth) < 0.6
+        assert orientation_rmse_deg(result.snapshots, truth) < 15.0
+        assert "fallback" in statuses  # the run recovered from failed odometry
+        if method != "original-many":
+            assert set(firsts[1:]) <= {"boundary", "boundary-skipped"}
     else:
+        # The default profile invents no motion: a step that cannot be verified (0-3 ORB
+        # matches between some successive tiny images) starts a fragment, and fragments
+        # join the map only through agreeing loops. Measured: 42 % (no loops) to 58 % of the
+        # frames located, within 7.6 mm / 0.51 deg.
+        located = located_fraction(result.final, truth)
+        assert located >= (0.4 if method in ("odometry", "original-many") else 0.55)
+        assert position_rmse_m(result.snapshots, truth) < 0.02
+        assert orientation_rmse_deg(result.snapshots, truth) < 1.5
+        assert "fallback" not in statuses
+        assert "fragment" in statuses
         assert firsts == ["first"] * 3
-    assert "fallback" in statuses  # the run recovered from failed odometry
     _check_loops(result, method)
 
 
 def _check_loops(result: RunResult, method: str) -> None:
     config = result.config
+    frames = result.frames
     for loop in result.loops:
-        assert loop.frame - loop.cand_frame >= config.loop.window_frames
+        # The window applies within one part of the map only; each session's first part (at
+        # its prior, here) is on the map from the start, later fragments may float.
+        if frames[loop.frame].fragment == frames[loop.cand_frame].fragment == 0:
+            assert loop.frame - loop.cand_frame >= config.loop.window_frames
         assert loop.bow_score >= config.loop.bow_min_score
         if loop.cov is not None:
             assert loop.log10_lambda_max == pytest.approx(
@@ -126,45 +142,100 @@ def test_bad_input_is_refused_and_no_frame_is_recorded(
     assert tiny_slam.insert_frame(image) == 0
 
 
-def test_session_without_prior_is_its_own_component(tiny_dataset: Dataset) -> None:
-    """No prior anywhere: each session starts at the origin under the weak prior; the solver
-    neither crashes nor moves the first frame far from where odometry puts it."""
-    slam = Slam(Config.default("original-single"), tiny_dataset.camera)
+def test_paper_session_without_prior_is_its_own_component(tiny_dataset: Dataset) -> None:
+    """The paper profile: no prior anywhere, a session's first frame is held by the weak prior
+    (at the origin, or where the cross-session odometry factor puts it); the solver neither
+    crashes nor moves the first frame away from there."""
+    slam = Slam(Config.paper("original-single"), tiny_dataset.camera)
     for session in tiny_dataset.sessions:
         slam.new_session(session.session)
         for frame in session:
             slam.insert_frame(frame.image())
-    for poses in slam.poses().values():
-        assert np.isfinite(poses).all()
-        np.testing.assert_allclose(poses[0], 0.0, atol=1e-6)
+    poses = slam.poses()
+    for session_poses in poses.values():
+        assert np.isfinite(session_poses).all()
+    np.testing.assert_allclose(poses[0][0], 0.0, atol=1e-6)
+    assert {r.odometry for r in slam.frames() if r.index == 0} <= {
+        "first",
+        "boundary",
+        "boundary-skipped",
+    }
     # no vocabulary given: one was trained from the first session when it ended
     assert slam.vocabulary is not None
 
 
-def test_odometry_failure_falls_back_and_boundary_is_skipped(tiny_dataset: Dataset) -> None:
-    """A blank image has no features: odometry falls back to the previous transform with the
-    fallback covariance; across a session boundary the paper profile skips the factor."""
+def test_session_without_prior_floats_until_loops_place_it(
+    tiny_dataset: Dataset, tiny_vocabularies: dict[str, Vocabulary]
+) -> None:
+    """Default profile: a later session without a prior starts as a floating fragment. Its
+    frames have no pose (NaN) until verified loops agree on where it lies; then they are on
+    the map where they truly are. Measured on tiny: session 1 joins with 6 of its 12 frames
+    within 11 mm; session 2 finds too few loops and stays off the map (the paper profile's
+    weak prior puts it 0.9 m off instead)."""
+    slam = Slam(Config.default("kld"), tiny_dataset.camera, tiny_vocabularies["default"])
+    for session in tiny_dataset.sessions:
+        slam.new_session(session.session)
+        for frame in session:
+            first = frame.index == 0 and session.session == 0
+            slam.insert_frame(frame.image(), frame.pose if first else None)
+    poses = slam.poses()
+    assert np.isfinite(poses[0]).all()
+    located = np.isfinite(poses[1]).all(axis=1)
+    assert 0 < located.sum() < len(located)
+    assert not np.isfinite(poses[1][0]).any()  # its first frame was placed by nothing
+    truth = tiny_dataset.sessions[1].poses()
+    assert np.hypot(*(poses[1][located, :2] - truth[located, :2]).T).max() < 0.03
+    assert {r.odometry for r in slam.frames() if r.session == 1 and r.index == 0} == {"first"}
+    assert any(loop.reason == "link" for loop in slam.loop_closures())
+
+
+def test_paper_profile_falls_back_and_skips_the_boundary(tiny_dataset: Dataset) -> None:
+    """The paper profile: a blank image has no features, so odometry falls back to the
+    previous transform with the fallback covariance; across a session boundary the factor is
+    skipped."""
     blank = np.zeros_like(tiny_dataset.sessions[0][0].image())
     session = tiny_dataset.sessions[0]
-    for profile in PROFILES:
-        slam = Slam(Config.for_profile(profile, "odometry"), tiny_dataset.camera)
-        slam.new_session()
-        for frame in session[:3]:
-            slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
-        slam.insert_frame(blank)
-        slam.new_session()
-        slam.insert_frame(blank, prior=session[5].pose)
-        slam.insert_frame(blank)
-        statuses = [r.odometry for r in slam.frames()]
-        boundary = "boundary-skipped" if profile == "paper" else "first"
-        assert statuses == ["first", "ok", "ok", "fallback", boundary, "fallback"]
-        poses = slam.poses()
-        # the fallback repeats the previous step
-        step = poses[0][2, :2] - poses[0][1, :2]
-        assert np.linalg.norm(poses[0][3, :2] - poses[0][2, :2]) == pytest.approx(
-            np.linalg.norm(step), rel=0.05
-        )
-        np.testing.assert_allclose(poses[1][0], session[5].pose, atol=0.01)
+    slam = Slam(Config.paper("odometry"), tiny_dataset.camera)
+    slam.new_session()
+    for frame in session[:3]:
+        slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
+    slam.insert_frame(blank)
+    slam.new_session()
+    slam.insert_frame(blank, prior=session[5].pose)
+    slam.insert_frame(blank)
+    statuses = [r.odometry for r in slam.frames()]
+    assert statuses == ["first", "ok", "ok", "fallback", "boundary-skipped", "fallback"]
+    poses = slam.poses()
+    # the fallback repeats the previous step
+    step = poses[0][2, :2] - poses[0][1, :2]
+    assert np.linalg.norm(poses[0][3, :2] - poses[0][2, :2]) == pytest.approx(
+        np.linalg.norm(step), rel=0.05
+    )
+    np.testing.assert_allclose(poses[1][0], session[5].pose, atol=0.01)
+
+
+def test_a_bad_image_costs_one_frame_and_invents_no_motion(tiny_dataset: Dataset) -> None:
+    """Default profile: a blank image cannot be verified, so it starts a fragment of its own
+    (no pose, no factor with a made-up motion); the next frame is tried against the last
+    verified frame and joins the map there."""
+    blank = np.zeros_like(tiny_dataset.sessions[0][0].image())
+    session = tiny_dataset.sessions[0]
+    slam = Slam(Config.default("odometry"), tiny_dataset.camera)
+    slam.new_session()
+    for frame in session[:3]:
+        slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
+    slam.insert_frame(blank)
+    slam.insert_frame(session[3].image())
+    records = slam.frames()
+    assert [r.odometry for r in records] == ["first", "ok", "ok", "fragment", "ok"]
+    assert (records[3].reason, records[3].fragment, records[3].step) == ("few-matches", 1, None)
+    assert (records[4].odometry_from, records[4].fragment) == (2, 0)
+    poses = slam.poses()[0]
+    assert np.isnan(poses[3]).all()
+    np.testing.assert_allclose(poses[4, :2], session[3].pose[:2], atol=0.01)
+    # a blank frame alone, away from the map, never attaches: no loops in this method
+    with pytest.raises(KeyError):
+        slam.marginal_covariance(3)
 
 
 def test_original_many_keeps_finished_sessions(
@@ -222,6 +293,9 @@ def test_sessions_freeze_once_the_map_outgrows_live_frames(
         config,
         loop=replace(config.loop, window_frames=5),
         session=replace(config.session, live_frames=live_frames),
+        # Without the checks tiny's unverifiable steps fall back instead of starting fragments,
+        # so every session is one part and its loops are plain factors (or anchors).
+        checks=replace(config.checks, enabled=False),
     )
     anchored: list[int] = []
     add_anchor = PoseGraph.add_anchor
@@ -238,7 +312,9 @@ def test_sessions_freeze_once_the_map_outgrows_live_frames(
         for f in session:
             frame_id = slam.insert_frame(f.image(), f.pose if f.index == 0 else None)
             first_frame.setdefault(session.session, frame_id)
-    older = [c for c in slam.loop_closures() if c.accepted and c.cand_session < c.session]
+    older = [
+        c for c in slam.loop_closures() if c.reason == "accepted" and c.cand_session < c.session
+    ]
     assert len(older) >= 5
     expected = [c.frame for c in older if c.frame + 1 - first_frame[c.cand_session] > live_frames]
     assert anchored == expected

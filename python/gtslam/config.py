@@ -5,8 +5,8 @@
 fixed. Every value carries its unit in its name (``_m``, ``_rad``, ``_frames``). A TOML file
 (:meth:`Config.from_toml`) holds the top-level keys ``method`` and ``profile`` and one table per
 section (``[orb]``, ``[ground]``, ``[matcher]``, ``[estimator]``, ``[loop]``, ``[texture]``,
-``[backend]``, ``[session]``, ``[vocabulary]``) with any subset of that section's fields; an
-optional value (``None`` in Python) is written ``"none"``. Override single values with
+``[backend]``, ``[session]``, ``[checks]``, ``[vocabulary]``) with any subset of that section's
+fields; an optional value (``None`` in Python) is written ``"none"``. Override single values with
 :func:`dataclasses.replace`, e.g. ``replace(config, loop=replace(config.loop, window_frames=10))``.
 
 Default-profile choices (each differs from the paper profile; measured on the synthetic
@@ -62,6 +62,7 @@ from gtslam.methods import Method
 __all__ = [
     "PROFILES",
     "BackendConfig",
+    "ChecksConfig",
     "Config",
     "EstimatorConfig",
     "GroundConfig",
@@ -308,6 +309,89 @@ class SessionConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class ChecksConfig:
+    """The checks every fit must pass before it becomes a factor, and the fragments a session
+    breaks into when none passes (docs/method.md §10). ``enabled = False`` (the paper profile)
+    is the authors' behaviour: every fit with a positive-definite covariance is used, a failed
+    odometry step reuses the previous one (``session.odometry_fallback_variance``) and a session
+    without a pose is held by ``session.weak_prior_sigmas``.
+
+    A fit is usable when it has at least ``min_inliers`` inliers and ``min_inlier_fraction``
+    of the matches (*support*); its runner-up, the best RANSAC hypothesis distinct from it
+    (searched in ``runner_up_search`` of the RANSAC samples), has at most
+    ``max_runner_up_ratio`` of its inliers (*ambiguous*); the two images warped into their
+    shared footprint correlate (zero-mean NCC of the thumbnails, shading removed at
+    ``ncc_detail_px`` thumbnail pixels: :func:`gtslam.photometric.photometric_agreement`)
+    at least ``min_ncc``, and at
+    least ``ambiguous_min_ncc`` when the runner-up has ``ambiguous_runner_up_ratio`` of the
+    inliers or more, or ``skip_min_ncc`` for an odometry step over a frame that could not be
+    verified (*photometric*: such steps see little overlap, where a floor that repeats fits
+    wrongly most often); and an odometry step lies within
+    ``max_motion_mahalanobis`` of the constant-velocity prediction from the last verified step,
+    whose standard deviations per step are ``motion_sigmas`` (x [m], y [m], theta [rad])
+    (*motion*). When a fit fails a check other than support, the next motion is fitted to
+    the matches it leaves unexplained, up to ``hypotheses`` fits; a later one must agree
+    photometrically as an ambiguous fit must. When the ratio test leaves too few matches or
+    too little support, the frames are matched again at ``loose_ratio`` (at most
+    ``matcher.ratio``: never), and those fits too must agree as an ambiguous fit must. A
+    fragment attaches to the map (or to an older
+    fragment) once ``attach_loops`` verified loops agree on where it lies, within
+    ``attach_tolerance_m`` and ``attach_tolerance_rad``.
+    """
+
+    enabled: bool = True
+    min_inliers: int = 6
+    min_inlier_fraction: float = 0.1
+    runner_up_search: float = 0.25
+    max_runner_up_ratio: float = 0.95
+    ncc_detail_px: float = 2.0
+    min_ncc: float = 0.55
+    ambiguous_runner_up_ratio: float = 0.3
+    ambiguous_min_ncc: float = 0.75
+    skip_min_ncc: float = 0.85
+    motion_sigmas: tuple[float, float, float] = (0.2, 0.2, 0.6)
+    max_motion_mahalanobis: float = 3.0
+    hypotheses: int = 3
+    loose_ratio: float = 0.8
+    attach_loops: int = 3
+    attach_tolerance_m: float = 0.02
+    attach_tolerance_rad: float = 0.02
+
+    def __post_init__(self) -> None:
+        _flag("checks.enabled", self.enabled)
+        _integer("checks.min_inliers", self.min_inliers, 2, 2**31 - 1, "an inlier count")
+        for name in (
+            "min_inlier_fraction",
+            "runner_up_search",
+            "max_runner_up_ratio",
+            "ambiguous_runner_up_ratio",
+        ):
+            _number(f"checks.{name}", getattr(self, name), 0.0, strict=False)
+        if self.runner_up_search > 1.0 or self.min_inlier_fraction > 1.0:
+            raise _fail(
+                "checks.runner_up_search and checks.min_inlier_fraction",
+                "must be <= 1",
+                (self.runner_up_search, self.min_inlier_fraction),
+            )
+        _number("checks.ncc_detail_px", self.ncc_detail_px, 0.0, strict=False)
+        for name in ("min_ncc", "ambiguous_min_ncc", "skip_min_ncc"):
+            _number(f"checks.{name}", getattr(self, name), -1.0, strict=False)
+        sigmas = self.motion_sigmas
+        if not isinstance(sigmas, tuple) or len(sigmas) != 3:
+            raise _fail("checks.motion_sigmas", "must be three numbers", sigmas)
+        for sigma in sigmas:
+            _number("checks.motion_sigmas", sigma, 0.0)
+        _number("checks.max_motion_mahalanobis", self.max_motion_mahalanobis, 0.0)
+        _integer("checks.hypotheses", self.hypotheses, 1, 100, _PER_FRAME)
+        _number("checks.loose_ratio", self.loose_ratio, 0.0, strict=False)
+        if self.loose_ratio > 1.0:
+            raise _fail("checks.loose_ratio", "must be <= 1", self.loose_ratio)
+        _integer("checks.attach_loops", self.attach_loops, 1, 1000, "a loop count")
+        _number("checks.attach_tolerance_m", self.attach_tolerance_m, 0.0)
+        _number("checks.attach_tolerance_rad", self.attach_tolerance_rad, 0.0)
+
+
+@dataclass(frozen=True, slots=True)
 class VocabularyConfig:
     """How :class:`gtslam.Slam` trains a bag-of-words vocabulary when it is given none: from the
     descriptors of the map's first session, when that session ends (:meth:`Vocabulary.train`
@@ -332,6 +416,7 @@ _SECTIONS: dict[str, type[Any]] = {
     "texture": TextureConfig,
     "backend": BackendConfig,
     "session": SessionConfig,
+    "checks": ChecksConfig,
     "vocabulary": VocabularyConfig,
 }
 
@@ -352,6 +437,7 @@ class Config:
     texture: TextureConfig = field(default_factory=TextureConfig)
     backend: BackendConfig = field(default_factory=BackendConfig)
     session: SessionConfig = field(default_factory=SessionConfig)
+    checks: ChecksConfig = field(default_factory=ChecksConfig)
     vocabulary: VocabularyConfig = field(default_factory=VocabularyConfig)
 
     def __post_init__(self) -> None:
@@ -392,6 +478,7 @@ class Config:
                 isam2_partial_relinearization_check=False,
             ),
             session=SessionConfig(cross_session_odometry=True, live_sessions=None),
+            checks=ChecksConfig(enabled=False),
         )
 
     @classmethod

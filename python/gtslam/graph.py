@@ -8,12 +8,15 @@ hands them to the back end: an iSAM2 update (``solver="isam2"``, only the new ke
 or a full Levenberg-Marquardt optimisation of the whole graph warm-started from the previous
 solution (``solver="batch"``, the authors' behaviour). With ``log=True`` the graph also keeps
 every operation as a :class:`~gtslam.records.GraphOp` (:meth:`~PoseGraph.drain`): the factor
-log a map file stores, whose replay on a fresh graph reproduces the estimates exactly.
+log a map file stores, whose replay on a fresh graph reproduces the estimates exactly. The
+graphs of one map (its own and its fragments', docs/method.md §10) share one log, each
+operation tagged with its graph's number.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import gtsam
@@ -21,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import BackendConfig, Kernel
-from gtslam.records import GraphOp
+from gtslam.records import MAP_GRAPH, GraphOp
 from gtslam.se2 import pose2
 
 __all__ = ["PoseGraph", "anchor", "covariance_model", "pose2"]
@@ -92,13 +95,23 @@ class PoseGraph:
     ----------
     backend : BackendConfig
         The solver and its parameters.
-    log : bool
-        Keep every operation for :meth:`drain` (what a map file stores).
+    log : bool or list of GraphOp
+        Keep every operation for :meth:`drain` (what a map file stores): ``True`` in a log of
+        its own, a list to append to a log shared with other graphs.
+    graph : int
+        The graph's number in its map (:data:`~gtslam.records.MAP_GRAPH` or a fragment's),
+        which tags its logged operations.
     """
 
-    def __init__(self, backend: BackendConfig, log: bool = False) -> None:
+    def __init__(
+        self, backend: BackendConfig, log: bool | list[GraphOp] = False, graph: int = MAP_GRAPH
+    ) -> None:
         self._config = backend
-        self._log: list[GraphOp] | None = [] if log else None
+        self._log: list[GraphOp] | None = log if isinstance(log, list) else ([] if log else None)
+        self._graph_id = graph
+        #: Every between factor added, as operations (what a fragment hands to the graph it
+        #: joins, :meth:`gtslam.mapstate.MapState.merge`).
+        self.betweens: list[GraphOp] = []
         self._pending = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
         self._graph = gtsam.NonlinearFactorGraph()  # every factor handed to the back end
@@ -120,6 +133,11 @@ class PoseGraph:
         """``"isam2"`` or ``"batch"``."""
         return self._config.solver
 
+    @property
+    def empty(self) -> bool:
+        """Whether no key has an estimate or a queued guess."""
+        return not self._keys and self._pending_values.size() == 0
+
     def __contains__(self, key: int) -> bool:
         return key in self._keys or (key >= 0 and self._pending_values.exists(key))
 
@@ -129,7 +147,7 @@ class PoseGraph:
         noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=np.float64))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
-            self._log.append(GraphOp("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
+            self._record(GraphOp("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
 
     def add_between(
         self,
@@ -148,13 +166,24 @@ class PoseGraph:
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending |= loop
         self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(a_from_b), noise))
-        if self._log is not None:
+        if self._log is not None or self._graph_id != MAP_GRAPH:
             measurement = _triple(a_from_b)
             flat = _flat(cov, 9)
             op = GraphOp(
-                "between", int(key_a), int(key_b), measurement, flat, kernel, kernel_c, loop
+                "between",
+                int(key_a),
+                int(key_b),
+                measurement,
+                flat,
+                kernel,
+                kernel_c,
+                loop,
+                self._graph_id,
             )
-            self._log.append(op)
+            if self._graph_id != MAP_GRAPH:
+                self.betweens.append(op)
+            if self._log is not None:
+                self._log.append(op)
 
     def add_anchor(
         self,
@@ -172,7 +201,7 @@ class PoseGraph:
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
             flat = _flat(cov, 9)
-            self._log.append(
+            self._record(
                 GraphOp("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
             )
 
@@ -182,12 +211,12 @@ class PoseGraph:
             raise ValueError(f"key {key} already has an estimate")
         self._pending_values.insert(key, pose2(guess))
         if self._log is not None:
-            self._log.append(GraphOp("guess", int(key), -1, _triple(guess)))
+            self._record(GraphOp("guess", int(key), -1, _triple(guess)))
 
     def optimize(self) -> None:
         """Hand the queued factors and guesses to the back end and update the estimates."""
         if self._log is not None:
-            self._log.append(GraphOp("update"))
+            self._record(GraphOp("update"))
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
         self._graph.push_back(self._pending)
@@ -270,11 +299,17 @@ class PoseGraph:
             self.optimize()
 
     def drain(self) -> list[GraphOp]:
-        """The operations logged since the last call (empty without ``log``)."""
+        """The operations logged since the last call (empty without ``log``; with a shared
+        log, every graph's)."""
         if self._log is None:
             return []
-        ops, self._log = self._log, []
+        ops = list(self._log)
+        self._log.clear()
         return ops
+
+    def _record(self, op: GraphOp) -> None:
+        assert self._log is not None
+        self._log.append(replace(op, graph=self._graph_id) if self._graph_id != MAP_GRAPH else op)
 
     @property
     def factor_count(self) -> int:

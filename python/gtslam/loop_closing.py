@@ -1,7 +1,10 @@
-"""Loop closing (docs/method.md §6.1): candidates from the place index, the gates
-(window, overlap, registration, the method's covariance scaling and the covariance gate), and
-the factor of an accepted loop: a between factor, or an exact anchor when the candidate's
-session is frozen. Every verified candidate is recorded with its reason."""
+"""Loop closing (docs/method.md §6.1, §10): candidates from the place index, the gates
+(window, overlap, registration with its checks, the method's covariance scaling and the
+covariance gate), and the factor of an accepted loop: a between factor, or an exact anchor
+when the candidate's session is frozen. A loop between two parts not joined yet (a floating
+fragment and the map, or two fragments) is held as a link; once enough links agree on where
+one part lies in the other, the younger part joins the older with them as its loop factors.
+Every verified candidate is recorded with its reason."""
 
 from __future__ import annotations
 
@@ -11,13 +14,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import Config
+from gtslam.fragments import Link, agreeing_links, part_from_part
 from gtslam.geometry import overlap_area
 from gtslam.graph import anchor
 from gtslam.mapstate import MapState
 from gtslam.place import BowVector
-from gtslam.records import LoopRecord, StageTimes
-from gtslam.registration import register
-from gtslam.se2 import as_array, transform_points
+from gtslam.records import MAP_GRAPH, LoopRecord, Reason, StageTimes
+from gtslam.registration import Registrar
+from gtslam.se2 import as_array, between, pose2, transform_points
 
 __all__ = ["LoopCloser", "covariance_gate"]
 
@@ -37,35 +41,44 @@ class LoopCloser:
         The method and its loop settings.
     footprint : ndarray, shape (M, 2)
         The camera's floor polygon in the robot frame [m] (the overlap gate).
+    registrar : Registrar
+        Registration with the configuration's checks.
     """
 
-    def __init__(self, config: Config, footprint: NDArray[np.float64]) -> None:
+    def __init__(
+        self, config: Config, footprint: NDArray[np.float64], registrar: Registrar
+    ) -> None:
         self._config = config
         self._footprint = footprint
+        self._registrar = registrar
 
     def close(
         self, state: MapState, frame: int, vector: BowVector, kld: float, times: StageTimes
     ) -> None:
         """Verify the best candidates of ``frame`` (of the current session) in score order,
-        within the caps of ``config.loop``, recording each in ``state.loops``."""
+        within the caps of ``config.loop``, recording each in ``state.loops``. A frame of a
+        floating fragment gathers links: it verifies up to ``checks.attach_loops`` times as
+        many candidates and does not stop at ``loop.max_loops`` until its fragment attaches."""
         settings = self._config.loop
+        widen = 1 if state.located(frame) else self._config.checks.attach_loops
+        most = None if settings.max_candidates is None else settings.max_candidates * widen
         tick = perf_counter()
         # At most window_frames results fall inside the window, so this many always hold
         # max_candidates outside it: the same candidates as ranking every entry.
-        top_k = (
-            None
-            if settings.max_candidates is None
-            else settings.max_candidates + settings.window_frames
-        )
+        top_k = None if most is None else most + settings.window_frames
         results = state.places.query(vector, top_k=top_k, min_score=settings.bow_min_score)
         times.place_s += perf_counter() - tick
         verified = accepted = 0
         for candidate, score in results:
-            if frame - candidate < settings.window_frames:
+            joined = state.part[candidate] == state.part[frame]
+            if joined and frame - candidate < settings.window_frames:
                 continue
-            if settings.max_candidates is not None and verified >= settings.max_candidates:
+            if state.part[candidate] < MAP_GRAPH:  # dropped with its session's map
+                continue
+            if most is not None and verified >= most:
                 break
-            if settings.max_loops is not None and accepted >= settings.max_loops:
+            enough = widen == 1 or state.located(frame)
+            if enough and settings.max_loops is not None and accepted >= settings.max_loops:
                 break
             verified += 1
             record = self._verify(state, frame, candidate, score, kld, times)
@@ -87,9 +100,10 @@ class LoopCloser:
         session = state.current.session_id
         cand_session = state.records[candidate].session
         where = (frame, session, candidate, cand_session, score)
-        if config.policy.overlap_gate and not self._overlapping(state, frame, candidate):
+        joined = state.part[candidate] == state.part[frame]
+        if joined and config.policy.overlap_gate and not self._overlapping(state, frame, candidate):
             return LoopRecord.rejected(*where, "no-overlap")
-        fit = register(state.features[frame], state.features[candidate], config, times)
+        fit = self._registrar.register(state.view(frame), state.view(candidate), times)
         if fit.estimate is None:
             return LoopRecord.rejected(*where, fit.reason, fit.matches)
         estimate = fit.estimate
@@ -97,15 +111,14 @@ class LoopCloser:
         cov = np.asarray(estimate.cov, dtype=np.float64) * scale
         log10_lambda = float(np.log10(np.linalg.eigvalsh(cov).max()))
         accepted = bool(covariance_gate(log10_lambda, config.loop.max_log10_lambda))
-        kernel, kernel_c = config.loop.loop_kernel, config.loop.loop_kernel_c
-        if accepted and self._frozen(state, cand_session):
-            mean, anchor_cov = anchor(state.graph.pose(candidate), estimate.pose, cov)
-            state.graph.add_anchor(frame, mean, anchor_cov, kernel, kernel_c)
-        elif accepted:
-            state.graph.add_between(
-                frame, candidate, estimate.pose, cov, kernel, kernel_c, loop=True
-            )
         x, y, theta = (float(v) for v in estimate.pose)
+        reason: Reason = "accepted" if accepted else "covariance"
+        if accepted and joined:
+            self._add_factor(state, Link(frame, candidate, (x, y, theta), cov))
+        elif accepted:
+            reason = "link"
+            state.links.append(Link(frame, candidate, (x, y, theta), cov))
+            self._attach(state, state.part[frame], state.part[candidate])
         return LoopRecord(
             *where,
             fit.matches,
@@ -114,8 +127,57 @@ class LoopCloser:
             log10_lambda,
             scale,
             accepted,
-            "accepted" if accepted else "covariance",
+            reason,
         )
+
+    def _add_factor(self, state: MapState, loop: Link, anchors: bool = True) -> None:
+        """The loop factor of ``loop`` in its (one) part's graph: with ``anchors``, an anchor
+        when the candidate lies in a frozen session of the map; a between factor otherwise."""
+        kernel, kernel_c = self._config.loop.loop_kernel, self._config.loop.loop_kernel_c
+        graph = state.graph_of(loop.frame)
+        cand_session = state.records[loop.candidate].session
+        frozen = anchors and state.located(loop.candidate) and self._frozen(state, cand_session)
+        if frozen:
+            mean, anchor_cov = anchor(graph.pose(loop.candidate), loop.pose, loop.cov)
+            graph.add_anchor(loop.frame, mean, anchor_cov, kernel, kernel_c)
+        else:
+            graph.add_between(
+                loop.frame, loop.candidate, loop.pose, loop.cov, kernel, kernel_c, loop=True
+            )
+
+    def _attach(self, state: MapState, part_a: int, part_b: int) -> None:
+        """Join parts ``part_a`` and ``part_b`` when ``checks.attach_loops`` of the links
+        between them agree on where one lies in the other: the younger (a fragment joins the
+        map, or the older of two fragments) takes the agreeing links as loop factors."""
+        checks = self._config.checks
+        links, transforms = [], []
+        for link in state.links:
+            ends = (state.part[link.frame], state.part[link.candidate])
+            if ends not in ((part_a, part_b), (part_b, part_a)):
+                continue
+            a_from_b = part_from_part(
+                link,
+                as_array(state.graph_of(link.frame).pose(link.frame)),
+                as_array(state.graph_of(link.candidate).pose(link.candidate)),
+            )
+            links.append(link)
+            transforms.append(a_from_b if ends[0] == part_a else _inverse(a_from_b))
+        agreeing = agreeing_links(
+            transforms, checks.attach_tolerance_m, checks.attach_tolerance_rad
+        )
+        if len(agreeing) < checks.attach_loops:
+            return
+        target, source = sorted((part_a, part_b))  # the map (-1) first, then the oldest fragment
+        target_from_source = transforms[agreeing[0]]
+        if target != part_a:
+            target_from_source = _inverse(target_from_source)
+        # A frozen frame's anchor would hold a frame to a pose that was just guessed.
+        anchors = [state.part[links[index].candidate] != source for index in agreeing]
+        state.merge(source, target, pose2(target_from_source))
+        state.dissolve(source, target)
+        for index, may_anchor in zip(agreeing, anchors, strict=True):
+            self._add_factor(state, links[index], may_anchor)
+        state.graph_by_id(target).optimize()
 
     def _frozen(self, state: MapState, session_id: int) -> bool:
         """Whether ``session_id`` is frozen: older than the ``session.live_sessions`` most
@@ -133,7 +195,12 @@ class LoopCloser:
     def _overlapping(self, state: MapState, frame: int, candidate: int) -> bool:
         """Whether the current estimates' floor footprints intersect (any positive area)."""
         polygons = [
-            transform_points(as_array(state.graph.pose(key)), self._footprint)
+            transform_points(as_array(state.graph_of(key).pose(key)), self._footprint)
             for key in (frame, candidate)
         ]
         return overlap_area(polygons[0], polygons[1]) > 0.0
+
+
+def _inverse(a_from_b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``b_from_a``."""
+    return between(a_from_b, np.zeros(3))

@@ -1,9 +1,11 @@
-"""The state of a growing map that the session core's rooms share: each frame's features and
-record, the verified loop candidates, the sessions with their frames and odometry state, the
-pose graph, the place index and the texture signal's tracker."""
+"""The state of a growing map that the session core's rooms share: each frame's features,
+thumbnail and record, the verified loop candidates, the sessions with their frames and
+odometry state, the pose graph and the floating fragments' graphs (docs/method.md §10) with
+the loops that link them, the place index and the texture signal's tracker."""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -11,14 +13,17 @@ import gtsam
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.config import Config
+from gtslam.config import BackendConfig, Config
 from gtslam.errors import MapError
 from gtslam.features import Features
+from gtslam.fragments import Fragment, Link
 from gtslam.graph import PoseGraph
+from gtslam.photometric import Thumbnail
 from gtslam.place import BowVector
 from gtslam.place_index import PlaceIndex
-from gtslam.records import FrameRecord, LoopRecord, Observation, StoredFrame
-from gtslam.se2 import pose2
+from gtslam.records import MAP_GRAPH, FrameRecord, GraphOp, LoopRecord, Observation, StoredFrame
+from gtslam.registration import View
+from gtslam.se2 import as_array, pose2
 from gtslam.signals import SignalTracker
 
 __all__ = ["MapState", "SessionTrack"]
@@ -27,34 +32,142 @@ __all__ = ["MapState", "SessionTrack"]
 @dataclass(slots=True)
 class SessionTrack:
     """One session: its id, its position among the map's sessions (0 for the first started),
-    its frames and its odometry state (the last verified ``previous_from_current``)."""
+    its frames and its odometry state: the last verified step ``last_transform``
+    (``previous_from_current`` per frame; ``has_step`` says whether there is one to predict
+    from), the ``verified`` frame the next frame is registered to, the ``pending`` frame
+    (the last one, when it could not be verified: tried next as well; -1 without one) and
+    the number of ``fragments`` the session has started."""
 
     session_id: int
     position: int
     frames: list[int] = field(default_factory=list)
     last_transform: gtsam.Pose2 = field(default_factory=gtsam.Pose2)
+    verified: int = -1
+    pending: int = -1
+    has_step: bool = False
+    fragments: int = 0
 
 
 @dataclass(slots=True, eq=False)
 class MapState:
-    """Everything a map holds; frame ids index ``features`` and ``records``."""
+    """Everything a map holds; frame ids index ``features``, ``thumbnails``, ``records`` and
+    ``part`` (each frame's graph: :data:`MAP_GRAPH` or a floating fragment's number)."""
 
     graph: PoseGraph
     places: PlaceIndex
     tracker: SignalTracker
+    backend: BackendConfig
+    #: The operations of every graph of the map, in order (``None``: not kept).
+    log: list[GraphOp] | None = None
     features: list[Features] = field(default_factory=list)
+    thumbnails: list[Thumbnail | None] = field(default_factory=list)
     records: list[FrameRecord] = field(default_factory=list)
     loops: list[LoopRecord] = field(default_factory=list)
     sessions: dict[int, SessionTrack] = field(default_factory=dict)
     current: SessionTrack | None = None
+    part: list[int] = field(default_factory=list)
+    fragments: dict[int, Fragment] = field(default_factory=dict)
+    #: Verified loops between two parts not joined yet (docs/method.md §10).
+    links: list[Link] = field(default_factory=list)
+    next_fragment: int = 0
     #: Sessions whose map was closed for good (``loop_scope == "many"``): their final poses.
     finished: dict[int, NDArray[np.float64]] = field(default_factory=dict)
+
+    @classmethod
+    def empty(
+        cls, backend: BackendConfig, log: bool, places: PlaceIndex, tracker: SignalTracker
+    ) -> MapState:
+        """A map without frames whose graphs keep their operations when ``log``."""
+        shared: list[GraphOp] | None = [] if log else None
+        graph = PoseGraph(backend, log=False if shared is None else shared)
+        return cls(graph, places, tracker, backend, shared)
+
+    # --- parts ------------------------------------------------------------------------------
+
+    def graph_of(self, frame: int) -> PoseGraph:
+        """The graph that holds ``frame``."""
+        part = self.part[frame]
+        return self.graph if part == MAP_GRAPH else self.fragments[part].graph
+
+    def graph_by_id(self, part: int) -> PoseGraph:
+        """The map's graph (:data:`MAP_GRAPH`) or a floating fragment's."""
+        return self.graph if part == MAP_GRAPH else self.fragments[part].graph
+
+    def located(self, frame: int) -> bool:
+        """Whether ``frame`` is on the map (not in a floating fragment)."""
+        return self.part[frame] == MAP_GRAPH
+
+    def view(self, frame: int) -> View:
+        """What registration needs of ``frame``."""
+        return View(self.features[frame], self.thumbnails[frame])
+
+    def new_fragment(self, session: int, first: int) -> Fragment:
+        """Start a floating fragment of ``session`` whose first frame will be ``first``."""
+        fragment_id = self.next_fragment
+        self.next_fragment += 1
+        graph = PoseGraph(
+            self.backend, log=False if self.log is None else self.log, graph=fragment_id
+        )
+        fragment = self.fragments[fragment_id] = Fragment(fragment_id, session, graph)
+        if self.log is not None:
+            self.log.append(GraphOp("fragment", fragment_id, first))
+        return fragment
+
+    def merge(self, source: int, target: int, target_from_source: gtsam.Pose2) -> None:
+        """Add fragment ``source``'s frames (at their poses moved by ``target_from_source``)
+        and factors to graph ``target``; :meth:`dissolve` ends the fragment afterwards."""
+        fragment, graph = self.fragments[source], self.graph_by_id(target)
+        for frame in fragment.frames:
+            graph.insert(frame, target_from_source.compose(fragment.graph.pose(frame)))
+        for op in fragment.graph.betweens:
+            graph.apply(op)
+
+    def dissolve(self, source: int, target: int) -> None:
+        """End fragment ``source`` after :meth:`merge` into ``target``: its frames are
+        ``target``'s now, and links inside one part are dropped."""
+        fragment = self.fragments.pop(source)
+        for frame in fragment.frames:
+            self.part[frame] = target
+        if target != MAP_GRAPH:
+            self.fragments[target].frames.extend(fragment.frames)
+        self.links = [
+            link for link in self.links if self.part[link.frame] != self.part[link.candidate]
+        ]
+        if self.log is not None:
+            self.log.append(GraphOp("attach", source, target))
+
+    def add_to_part(self, frame: int, part: int) -> None:
+        """Record that the new ``frame`` belongs to ``part``."""
+        self.part.append(part)
+        if part != MAP_GRAPH:
+            self.fragments[part].frames.append(frame)
+
+    def optimize(self, frame: int) -> None:
+        """Run the back end of the map's graph and of ``frame``'s fragment, if any."""
+        self.graph.optimize()
+        if not self.located(frame):
+            self.graph_of(frame).optimize()
+
+    def apply(self, op: GraphOp) -> None:
+        """Perform a logged operation again (a map file's replay)."""
+        if op.kind == "fragment":
+            assert self.current is not None
+            fragment = self.new_fragment(self.current.session_id, op.key_b)
+            if fragment.fragment_id != op.key_a:
+                raise ValueError(f"fragment {op.key_a} is out of order")
+        elif op.kind == "attach":
+            self.dissolve(op.key_a, op.key_b)
+        else:
+            self.graph_by_id(op.graph).apply(op)
+
+    # --- sessions ---------------------------------------------------------------------------
 
     def start_session(self, session_id: int, config: Config, log: bool) -> dict[int, BowVector]:
         """Finish the current session and make ``session_id`` current; returns the
         bag-of-words vectors of the finished session's frames when a vocabulary trained now
         added them to the index (they had none at insertion). A method with a fresh map per
-        session starts a new graph (logged with ``log``) and index."""
+        session starts a new graph (logged with ``log``) and index, and drops the finished
+        session's floating fragments."""
         finished = self.current
         vectors: dict[int, BowVector] = {}
         if finished is not None and finished.frames:
@@ -62,9 +175,15 @@ class MapState:
             every_frame = range(len(self.features))  # frame ids are 0, 1, ... in order
             vectors = self.places.train(every_frame, self.features, not fresh_maps)
             if fresh_maps:
-                self.finished[finished.session_id] = self.graph.poses(finished.frames)
-                self.graph = PoseGraph(config.backend, log=log)
+                self.finished[finished.session_id] = self.session_poses(finished)
+                shared = self.log if log else None
+                self.graph = PoseGraph(config.backend, log=False if shared is None else shared)
                 self.places.reset()
+                for fragment in self.fragments.values():
+                    for frame in fragment.frames:
+                        self.part[frame] = _GONE
+                self.fragments.clear()
+                self.links.clear()
         self.current = self.sessions[session_id] = SessionTrack(session_id, len(self.sessions))
         return vectors
 
@@ -90,6 +209,8 @@ class MapState:
             self.start_session(item, config, log=True)
         if self.current is not None:
             snapshots[self.current.session_id] = self.poses()[self.current.session_id]
+        if self.log is not None:
+            self.log.clear()
         return snapshots
 
     def restore_frame(self, stored: StoredFrame) -> None:
@@ -102,14 +223,32 @@ class MapState:
             raise ValueError(f"frame {record.frame} is out of order")
         self.tracker.restore_frame(stored.gray)
         self.features.append(stored.features)
+        self.thumbnails.append(stored.thumbnail)
         self.places.add(record.frame, stored.features, stored.bow)
-        for op in stored.ops:
-            self.graph.apply(op)
-        self.graph.drain()
+        ops = list(stored.ops)
+        while ops and ops[0].kind == "fragment":  # the frame's own fragment comes first
+            self.apply(ops.pop(0))
+        if stored.part != MAP_GRAPH and stored.part not in self.fragments:
+            raise ValueError(f"frame {record.frame} belongs to an unknown fragment")
+        self.add_to_part(record.frame, stored.part)
+        for op in ops:
+            self.apply(op)
         session.frames.append(record.frame)
         session.last_transform = pose2(stored.last_transform)
+        session.verified, session.pending = stored.verified, stored.pending
+        session.has_step, session.fragments = stored.has_step, stored.fragments
         self.records.append(record)
         self.loops.extend(stored.loops)
+        self.links.extend(
+            Link(loop.frame, loop.cand_frame, loop.pose, loop.cov)
+            for loop in stored.loops
+            if loop.reason == "link" and loop.pose is not None and loop.cov is not None
+        )
+        self.links = [
+            link for link in self.links if self.part[link.frame] != self.part[link.candidate]
+        ]
+        if self.log is not None:
+            self.log.clear()
 
     def stored_frame(
         self,
@@ -117,31 +256,59 @@ class MapState:
         loops_before: int,
         observation: Observation,
         vector: BowVector | None,
+        part: int,
     ) -> StoredFrame:
-        """What a map file keeps of the frame just inserted (``record``), whose loop
-        candidates start at ``loops[loops_before]``."""
+        """What a map file keeps of the frame just inserted (``record``, into ``part``), whose
+        loop candidates start at ``loops[loops_before]``."""
         assert self.current is not None
-        pose = self.graph.pose(record.frame)
-        last = self.current.last_transform
+        track = self.current
+        pose = as_array(self.graph.pose(record.frame)) if self.located(record.frame) else None
+        last = track.last_transform
+        ops = [] if self.log is None else list(self.log)
+        if self.log is not None:
+            self.log.clear()
         return StoredFrame(
             record,
             observation.features,
-            (pose.x(), pose.y(), pose.theta()),
+            (math.nan,) * 3 if pose is None else (pose[0], pose[1], pose[2]),
             (last.x(), last.y(), last.theta()),
             tuple(self.loops[loops_before:]),
-            tuple(self.graph.drain()),
+            tuple(ops),
             observation.gray_png,
             self.tracker.baseline_to_store(record.session),
             observation.counts,
             vector,
+            track.verified,
+            track.pending,
+            track.has_step,
+            track.fragments,
+            observation.thumbnail,
+            part,
         )
 
+    # --- results ----------------------------------------------------------------------------
+
+    def session_poses(self, session: SessionTrack) -> NDArray[np.float64]:
+        """``(N, 3)`` x, y, theta of the session's frames; NaN rows for frames not on the map."""
+        located = [frame for frame in session.frames if self.located(frame)]
+        out = np.full((len(session.frames), 3), np.nan)
+        if len(located) == len(session.frames):
+            return self.graph.poses(session.frames)
+        rows = [row for row, frame in enumerate(session.frames) if self.located(frame)]
+        out[rows] = self.graph.poses(located)
+        return out
+
     def poses(self) -> dict[int, NDArray[np.float64]]:
-        """Current estimates per session: ``{session_id: (N, 3) x, y, theta}``."""
+        """Current estimates per session: ``{session_id: (N, 3) x, y, theta}`` (NaN rows for
+        frames not on the map)."""
         out: dict[int, NDArray[np.float64]] = {}
         for session_id, session in self.sessions.items():
             if session_id in self.finished:
                 out[session_id] = self.finished[session_id].copy()
             else:
-                out[session_id] = self.graph.poses(session.frames)
+                out[session_id] = self.session_poses(session)
         return out
+
+
+#: The part of a frame whose fragment was dropped with its session's map (``original-many``).
+_GONE = -2

@@ -13,9 +13,12 @@ The file (stdlib :mod:`sqlite3`, WAL journal, ``synchronous=FULL``; never pickle
   and its bag-of-words vector (words, weights) for the methods that close loops: from its
   insertion when a vocabulary was known, else (not ``original-many``) from when the first
   session ended and the vocabulary was trained (written with the next session, CRC recomputed);
+  the verdict of its odometry fit (reason, inliers, matches, the step and the frame it starts
+  from, its fragment), its session's odometry state after it, the graph it joined (the map's
+  or a fragment's) and the photometric check's thumbnail (docs/method.md §10);
 - ``factors``: every pose-graph operation (priors, between factors and anchors with their
-  covariance and kernel, initial guesses, back-end updates) in insertion order, tagged with
-  its frame.
+  covariance and kernel, initial guesses, back-end updates, fragments started and joined) in
+  insertion order, tagged with its frame and its graph.
 
 Each frame row carries a CRC-32 of its content and its factors (the header and the KLD
 baseline carry theirs), so that corrupt bytes inside a row, which SQLite's structural
@@ -80,6 +83,7 @@ from gtslam.config import Config, Kernel
 from gtslam.errors import GtslamError, MapError
 from gtslam.features import Features
 from gtslam.files import FileLock, file_kind, new_file_mode, sync_folder
+from gtslam.photometric import Thumbnail
 from gtslam.place import BowVector, Vocabulary
 from gtslam.records import (
     FrameRecord,
@@ -94,9 +98,11 @@ from gtslam.records import (
 
 __all__ = ["FORMAT_VERSION", "MapStore"]
 
-#: Version of the file layout; a map of another version is refused (version 1 came only from
-#: development builds: it lacks the frames' histograms and bag-of-words vectors).
-FORMAT_VERSION = 2
+#: Version of the file layout; a map of another version is refused, naming both versions
+#: (version 1 came only from development builds: it lacks the frames' histograms and
+#: bag-of-words vectors; version 2 lacks the fit checks' verdicts, thumbnails and fragments of
+#: docs/method.md §10).
+FORMAT_VERSION = 3
 
 _SCHEMA = """
 CREATE TABLE meta (key TEXT PRIMARY KEY, value BLOB NOT NULL);
@@ -120,6 +126,11 @@ CREATE TABLE frames (
     loops TEXT NOT NULL,
     histogram BLOB,
     histogram_shape TEXT,
+    verdict TEXT NOT NULL,
+    track TEXT NOT NULL,
+    part INTEGER NOT NULL,
+    thumbnail BLOB,
+    thumbnail_shape TEXT,
     bow_words BLOB,
     bow_weights BLOB,
     crc INTEGER NOT NULL
@@ -134,7 +145,8 @@ CREATE TABLE factors (
     covariance TEXT NOT NULL,
     kernel TEXT NOT NULL,
     kernel_c REAL NOT NULL,
-    loop INTEGER NOT NULL
+    loop INTEGER NOT NULL,
+    graph INTEGER NOT NULL
 );
 """
 _TABLES = {"meta", "sessions", "frames", "factors"}
@@ -405,8 +417,9 @@ class MapStore:
         if int(version[0]) < FORMAT_VERSION:
             raise MapError(
                 f"{self.path}: map format version {version[0]} was written by an older "
-                f"development version of gtslam and cannot be read or continued by this one "
-                f"(format {FORMAT_VERSION}); start a new map"
+                f"gtslam and cannot be read or continued by this one (format "
+                f"{FORMAT_VERSION}); open it with the gtslam that wrote it, or build a new map "
+                "from the dataset (gtslam run DATASET --map NEW.db)"
             )
 
     def _read_meta(self) -> tuple[Config, Camera, Vocabulary | None]:
@@ -559,7 +572,8 @@ class MapStore:
                     db.execute(f"INSERT INTO frames VALUES ({marks})", rows.frame)
                     db.executemany(
                         "INSERT INTO factors (frame, kind, key_a, key_b, measurement, "
-                        "covariance, kernel, kernel_c, loop) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+                        "covariance, kernel, kernel_c, loop, graph) "
+                        "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
                         rows.factors,
                     )
                     db.executemany("INSERT OR REPLACE INTO meta VALUES (?, ?)", rows.meta)
@@ -614,6 +628,26 @@ def _frame_rows(frame: StoredFrame) -> _FrameRows:
         json.dumps([_loop_json(loop) for loop in frame.loops]),
         None if histogram is None else histogram.tobytes(),
         None if histogram is None else json.dumps(list(histogram.shape)),
+        json.dumps(
+            {
+                "reason": record.reason,
+                "inliers": record.inliers,
+                "matches": record.matches,
+                "from": record.odometry_from,
+                "step": record.step,
+                "fragment": record.fragment,
+            }
+        ),
+        json.dumps(
+            {
+                "verified": frame.verified,
+                "pending": frame.pending,
+                "has_step": frame.has_step,
+                "fragments": frame.fragments,
+            }
+        ),
+        frame.part,
+        *_thumbnail_columns(frame.thumbnail),
         *_bow_columns(frame.bow),
     )
     factors = [
@@ -627,6 +661,7 @@ def _frame_rows(frame: StoredFrame) -> _FrameRows:
             op.kernel,
             float(op.kernel_c),
             int(op.loop),
+            op.graph,
         )
         for op in frame.ops
     ]
@@ -641,6 +676,24 @@ def _frame_rows(frame: StoredFrame) -> _FrameRows:
         keys = ("baseline", "baseline_shape", "baseline_session")
         meta = [*zip(keys, baseline, strict=True), ("baseline_crc", str(_crc(baseline)))]
     return _FrameRows((*row, _crc(row, factors)), factors, meta)
+
+
+def _thumbnail_columns(thumb: Thumbnail | None) -> tuple[bytes | None, str | None]:
+    """A thumbnail's ``thumbnail`` and ``thumbnail_shape`` (rows, columns, factor) cells."""
+    if thumb is None:
+        return None, None
+    rows, cols = thumb.pixels.shape
+    return thumb.pixels.tobytes(), json.dumps([rows, cols, thumb.factor])
+
+
+def _thumbnail_from_row(data: Any, shape: Any) -> Thumbnail | None:
+    """The stored thumbnail (``None`` when both columns are NULL)."""
+    if data is None and shape is None:
+        return None
+    rows, cols, factor = (int(v) for v in json.loads(shape))
+    if factor < 1:
+        raise ValueError(f"a thumbnail factor of {factor}")
+    return Thumbnail(_array(data, np.uint8, (rows, cols)), factor)
 
 
 def _bow_columns(bow: BowVector | None) -> tuple[bytes | None, bytes | None]:
@@ -869,7 +922,7 @@ def _put_in_place(draft: Path, where: Path, replace: bool) -> None:
 
 
 def _op_from_row(row: Sequence[Any]) -> GraphOp:
-    kind, key_a, key_b, measurement, covariance, kernel, kernel_c, loop = row[1:]
+    kind, key_a, key_b, measurement, covariance, kernel, kernel_c, loop, graph = row[1:]
     if kind not in get_args(OpKind) or kernel not in get_args(Kernel):
         raise ValueError(f"unknown factor kind {kind!r} or kernel {kernel!r}")
     sizes = {
@@ -878,6 +931,8 @@ def _op_from_row(row: Sequence[Any]) -> GraphOp:
         "anchor": (3, 9),
         "guess": (3, 0),
         "update": (0, 0),
+        "fragment": (0, 0),
+        "attach": (0, 0),
     }[kind]
     return GraphOp(
         kind,
@@ -888,15 +943,21 @@ def _op_from_row(row: Sequence[Any]) -> GraphOp:
         kernel,
         float(kernel_c),
         bool(loop),
+        int(graph),
     )
 
 
 def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
     (frame, session, index, odometry, kld, times, pose, last, n, points, descriptors) = row[:11]
     keypoints, gray, source_session, source_frame, loops = row[11:16]
-    histogram, histogram_shape, bow_words, bow_weights = row[16:]
+    histogram, histogram_shape, verdict, track, part, thumb, thumb_shape = row[16:23]
+    bow_words, bow_weights = row[23:]
     if odometry not in get_args(OdometryStatus):
         raise ValueError(f"unknown odometry status {odometry!r}")
+    verdict, track = json.loads(verdict), json.loads(track)
+    if verdict["reason"] not in get_args(Reason):
+        raise ValueError(f"unknown odometry reason {verdict['reason']!r}")
+    step = verdict["step"]
     n = int(n)
     features = Features(
         _array(points, np.float64, (n, 2)),
@@ -912,6 +973,12 @@ def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
         math.nan if kld is None else float(kld),
         StageTimes(**dict(zip(_TIME_FIELDS, _floats(times, 6), strict=True))),
         source,
+        verdict["reason"],
+        int(verdict["inliers"]),
+        int(verdict["matches"]),
+        int(verdict["from"]),
+        None if step is None else (float(step[0]), float(step[1]), float(step[2])),
+        int(verdict["fragment"]),
     )
     p, t = _floats(pose, 3), _floats(last, 3)
     return StoredFrame(
@@ -924,6 +991,12 @@ def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
         None if gray is None else bytes(gray),
         histogram=_histogram_from_row(histogram, histogram_shape),
         bow=_bow_from_row(bow_words, bow_weights),
+        verified=int(track["verified"]),
+        pending=int(track["pending"]),
+        has_step=bool(track["has_step"]),
+        fragments=int(track["fragments"]),
+        thumbnail=_thumbnail_from_row(thumb, thumb_shape),
+        part=int(part),
     )
 
 

@@ -1,8 +1,10 @@
 """Trajectory accuracy as the paper scores it (docs/method.md §7.1).
 
 No alignment: every session is anchored to the ground truth by its first-frame prior. Errors
-are pooled over all frames of all sessions: position RMSE [m] over the x-y distances and
-orientation RMSE [deg] over the heading differences wrapped to (-pi, pi].
+are pooled over the located frames of all sessions: position RMSE [m] over the x-y distances
+and orientation RMSE [deg] over the heading differences wrapped to (-pi, pi]. A frame that is
+not on the map (a NaN estimate: a floating fragment, docs/method.md §10) is not scored, and
+:func:`located_fraction` says how many were.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["orientation_rmse_deg", "position_rmse_m", "trajectory_errors"]
+__all__ = ["located_fraction", "orientation_rmse_deg", "position_rmse_m", "trajectory_errors"]
 
 
 def _pooled(
@@ -43,27 +45,43 @@ def _pooled(
 def trajectory_errors(
     estimates: Mapping[int, ArrayLike], truth: Mapping[int, ArrayLike]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Per-frame position error [m] and wrapped heading error [rad], pooled over sessions.
+    """Per-frame position error [m] and wrapped heading error [rad] of the located frames
+    (finite estimates), pooled over sessions.
 
     ``estimates`` and ``truth`` map each session to an ``(N, 3)`` array of x, y, theta with
     the same N per session.
     """
     est, gt = _pooled(estimates, truth)
+    located = np.isfinite(est).all(axis=1)
+    est, gt = est[located], gt[located]
     position = np.hypot(*(gt[:, :2] - est[:, :2]).T)
     delta = gt[:, 2] - est[:, 2]
     heading = np.arctan2(np.sin(delta), np.cos(delta))
     return position, heading
 
 
+def located_fraction(estimates: Mapping[int, ArrayLike], truth: Mapping[int, ArrayLike]) -> float:
+    """The fraction of frames with a (finite) estimate."""
+    est, _ = _pooled(estimates, truth)
+    return float(np.isfinite(est).all(axis=1).mean())
+
+
+def _root_mean_square(values: NDArray[np.float64]) -> float:
+    """NaN when no frame is located."""
+    return float(np.sqrt(np.mean(values**2))) if values.size else float("nan")
+
+
 def position_rmse_m(estimates: Mapping[int, ArrayLike], truth: Mapping[int, ArrayLike]) -> float:
-    """Pooled position RMSE in metres, no alignment."""
+    """Pooled position RMSE in metres over the located frames, no alignment (NaN without
+    one)."""
     position, _ = trajectory_errors(estimates, truth)
-    return float(np.sqrt(np.mean(position**2)))
+    return _root_mean_square(position)
 
 
 def orientation_rmse_deg(
     estimates: Mapping[int, ArrayLike], truth: Mapping[int, ArrayLike]
 ) -> float:
-    """Pooled orientation RMSE in degrees, headings wrapped to (-pi, pi], no alignment."""
+    """Pooled orientation RMSE in degrees over the located frames, headings wrapped to
+    (-pi, pi], no alignment (NaN without one)."""
     _, heading = trajectory_errors(estimates, truth)
-    return float(np.rad2deg(np.sqrt(np.mean(heading**2))))
+    return float(np.rad2deg(_root_mean_square(heading)))

@@ -1,5 +1,5 @@
-"""What one image yields before it meets the map: ORB features on the floor and the method's
-texture-signal data (:meth:`gtslam.Slam.observe`)."""
+"""What one image yields before it meets the map: ORB features on the floor, the method's
+texture-signal data and the photometric check's thumbnail (:meth:`gtslam.Slam.observe`)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError
 from gtslam.features import extract_features
+from gtslam.photometric import thumbnail
 from gtslam.records import Observation
 
 __all__ = ["Observer"]
@@ -24,7 +25,13 @@ class Observer:
         self._config = config
         self._camera = camera
         # What an Observation depends on: only one made with equal settings may be inserted.
-        self._key = (config.method, config.orb, config.ground.projection, camera)
+        self._key = (
+            config.method,
+            config.orb,
+            config.ground.projection,
+            config.checks.enabled,
+            camera,
+        )
 
     def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
         """The image's observation (``TypeError`` for a non-uint8 array, :class:`FrameError`
@@ -39,7 +46,8 @@ class Observer:
         except ValueError as error:
             raise FrameError(str(error)) from error
         counts, gray = signal.observe(image_bgr)
-        return Observation(features, counts, gray, perf_counter() - start, self._key)
+        small = thumbnail(image_bgr) if self._config.checks.enabled else None
+        return Observation(features, counts, gray, perf_counter() - start, self._key, small)
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
         """``image_bgr``'s observation, or ``image_bgr`` itself when it is one made with this

@@ -1,47 +1,224 @@
-"""Odometry: the between factor from a session's previous frame to its new one
-(docs/method.md §6.1), from a verified registration; the paper profile's fallback
-(the previous transform with an inflated covariance) when registration fails, and its
-odometry factor across a session boundary."""
+"""Odometry: where a session's new frame joins the map (docs/method.md §6.1, §10).
+
+With the checks on (the default profile) a frame is joined only by a verified step: from
+the session's last verified frame (its motion judged against the constant-velocity
+prediction), else from the previous frame when that one could not be verified. When neither
+verifies, the frame starts a new fragment of the session: no factor with a made-up motion.
+A session's first frame joins the map at its prior, or at the origin of an empty map, and
+otherwise starts a floating fragment.
+
+With the checks off (the paper profile) a failed step reuses the previous transform with an
+inflated covariance, a session's first frame without a pose is held by a weak prior, and the
+authors' odometry factor crosses the session boundary.
+"""
 
 from __future__ import annotations
+
+import math
+from dataclasses import dataclass
 
 import gtsam
 import numpy as np
 
 from gtslam.config import Config
 from gtslam.mapstate import MapState, SessionTrack
-from gtslam.records import OdometryStatus, StageTimes
-from gtslam.registration import register
-from gtslam.se2 import pose2
+from gtslam.records import MAP_GRAPH, OdometryStatus, Reason, StageTimes
+from gtslam.registration import MotionPrior, Registrar, Registration
+from gtslam.se2 import as_array, pose2
 
-__all__ = ["add_odometry"]
+__all__ = ["Odometry", "Step"]
 
 
-def add_odometry(
-    state: MapState, session: SessionTrack, frame: int, config: Config, times: StageTimes
-) -> tuple[OdometryStatus, gtsam.Pose2]:
-    """Add the odometry factor of ``frame`` (not yet in ``session.frames``); returns its status
-    and the frame's initial guess ``world_from_frame``."""
-    graph = state.graph
-    if session.frames:
-        previous = session.frames[-1]
-    elif config.session.cross_session_odometry and (frame - 1) in graph:
-        previous = frame - 1
-    else:
-        return "first", gtsam.Pose2()
-    fit = register(state.features[previous], state.features[frame], config, times).estimate
-    boundary = not session.frames
-    if fit is None and boundary:
-        return "boundary-skipped", gtsam.Pose2()
-    if fit is None:
-        previous_from_frame = session.last_transform
-        cov = np.eye(3) * config.session.odometry_fallback_variance
-        status: OdometryStatus = "fallback"
-    else:
-        previous_from_frame = pose2(fit.pose)
-        cov = fit.cov
-        status = "boundary" if boundary else "ok"
-    if not boundary:
-        session.last_transform = previous_from_frame
-    graph.add_between(previous, frame, previous_from_frame, cov)
-    return status, graph.pose(previous).compose(previous_from_frame)
+@dataclass(frozen=True, slots=True)
+class Step:
+    """How a frame joined its session: the odometry ``status``, the ``reason`` of the last fit
+    tried with its ``inliers`` and ``matches`` (-1 when none was tried), and the accepted step
+    (``source`` frame and ``pose`` of the frame in it; -1 and ``None`` without one); the
+    ``fragment`` of its session the frame belongs to (0 for the session's first)."""
+
+    status: OdometryStatus
+    reason: Reason = "accepted"
+    inliers: int = -1
+    matches: int = -1
+    source: int = -1
+    pose: tuple[float, float, float] | None = None
+    fragment: int = 0
+
+    @property
+    def verdict(self) -> tuple[Reason, int, int, int, tuple[float, float, float] | None, int]:
+        """The fields of :class:`~gtslam.records.FrameRecord` after ``source``: reason,
+        inliers, matches, the step's source frame and pose, and the fragment."""
+        return (self.reason, self.inliers, self.matches, self.source, self.pose, self.fragment)
+
+    @classmethod
+    def of(
+        cls, status: OdometryStatus, fit: Registration, source: int = -1, fragment: int = 0
+    ) -> Step:
+        """The step of ``fit`` (its pose when it was usable and ``source`` is given)."""
+        pose = None
+        if fit.estimate is not None and source >= 0:
+            x, y, theta = (float(v) for v in fit.estimate.pose)
+            pose = (x, y, theta)
+        return cls(status, fit.reason, fit.inliers, fit.matches, source, pose, fragment)
+
+
+class Odometry:
+    """Adds each new frame of a session to the map's graphs.
+
+    Parameters
+    ----------
+    config : Config
+        The session and check settings.
+    registrar : Registrar
+        Registration with the configuration's checks.
+    """
+
+    def __init__(self, config: Config, registrar: Registrar) -> None:
+        self._config = config
+        self._registrar = registrar
+
+    def add(
+        self,
+        state: MapState,
+        session: SessionTrack,
+        frame: int,
+        world_from_prior: gtsam.Pose2 | None,
+        times: StageTimes,
+    ) -> Step:
+        """Add ``frame`` (not yet in ``session.frames``) to a graph with its initial guess,
+        its odometry factor and its prior (``world_from_prior``, the caller's pose of it)."""
+        if self._config.checks.enabled:
+            step = self._verified(state, session, frame, world_from_prior, times)
+            if world_from_prior is not None and step.status != "first":
+                self._anchor(state, frame, world_from_prior)
+            return step
+        step, guess = self._paper(state, session, frame, times)
+        graph = state.graph
+        if world_from_prior is not None:
+            sigma = math.sqrt(self._config.session.prior_variance)
+            graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
+            guess = world_from_prior
+        elif step.status in ("first", "boundary-skipped"):
+            graph.add_prior(frame, guess, self._config.session.weak_prior_sigmas)
+        graph.insert(frame, guess)
+        return step
+
+    # --- the default profile ----------------------------------------------------------------
+
+    def _verified(
+        self,
+        state: MapState,
+        session: SessionTrack,
+        frame: int,
+        world_from_prior: gtsam.Pose2 | None,
+        times: StageTimes,
+    ) -> Step:
+        if not session.frames:
+            session.verified, session.pending, session.has_step = frame, -1, False
+            if world_from_prior is None and not state.graph.empty:
+                self._start_fragment(state, session, frame)
+                session.fragments = 0  # the session's first part
+                return Step("first")
+            # At its prior, or the first frame of an empty map: the map's origin.
+            origin = gtsam.Pose2() if world_from_prior is None else world_from_prior
+            state.add_to_part(frame, MAP_GRAPH)
+            sigma = math.sqrt(self._config.session.prior_variance)
+            state.graph.add_prior(frame, origin, (sigma, sigma, sigma))
+            state.graph.insert(frame, origin)
+            return Step("first")
+        verified = session.verified
+        prediction = self._prediction(session, frame)
+        skip = frame - verified > 1
+        fit = self._registrar.register(
+            state.view(verified), state.view(frame), times, prediction, skip
+        )
+        if fit.usable:
+            return self._join(state, session, verified, frame, fit)
+        if session.pending >= 0:
+            retry = self._registrar.register(state.view(session.pending), state.view(frame), times)
+            if retry.usable:
+                return self._join(state, session, session.pending, frame, retry)
+        self._start_fragment(state, session, frame)
+        session.pending = frame
+        return Step.of("fragment", fit, fragment=session.fragments)
+
+    def _prediction(self, session: SessionTrack, frame: int) -> MotionPrior | None:
+        """The constant-velocity prediction of ``session.verified``-to-``frame``."""
+        if not session.has_step:
+            return None
+        gap = frame - session.verified
+        per_frame = gtsam.Pose2.Logmap(session.last_transform)
+        predicted = as_array(gtsam.Pose2.Expmap(per_frame * gap))
+        x, y, theta = (float(v) for v in predicted)
+        sx, sy, st = (gap * s for s in self._config.checks.motion_sigmas)
+        return MotionPrior((x, y, theta), (sx, sy, st))
+
+    def _join(
+        self, state: MapState, session: SessionTrack, source: int, frame: int, fit: Registration
+    ) -> Step:
+        """Add ``frame`` to ``source``'s graph by the verified ``fit`` (``source_from_frame``)."""
+        assert fit.estimate is not None
+        part = state.part[source]
+        graph = state.graph_by_id(part)
+        source_from_frame = pose2(fit.estimate.pose)
+        state.add_to_part(frame, part)
+        graph.add_between(source, frame, source_from_frame, fit.estimate.cov)
+        graph.insert(frame, graph.pose(source).compose(source_from_frame))
+        gap = frame - source
+        session.last_transform = gtsam.Pose2.Expmap(gtsam.Pose2.Logmap(source_from_frame) / gap)
+        session.has_step = True
+        session.verified, session.pending = frame, -1
+        return Step.of("ok", fit, source, state.records[source].fragment)
+
+    def _start_fragment(self, state: MapState, session: SessionTrack, frame: int) -> None:
+        """Start a floating fragment of ``session`` at ``frame`` (its origin)."""
+        fragment = state.new_fragment(session.session_id, frame)
+        state.add_to_part(frame, fragment.fragment_id)
+        sigma = math.sqrt(self._config.session.prior_variance)
+        fragment.graph.add_prior(frame, gtsam.Pose2(), (sigma, sigma, sigma))
+        fragment.graph.insert(frame, gtsam.Pose2())
+        session.fragments += 1
+
+    def _anchor(self, state: MapState, frame: int, world_from_prior: gtsam.Pose2) -> None:
+        """Add the prior of a frame joined by odometry; a frame of a floating fragment takes
+        its fragment onto the map there."""
+        part = state.part[frame]
+        if part != MAP_GRAPH:
+            fragment_from_frame = state.graph_of(frame).pose(frame)
+            state.merge(part, MAP_GRAPH, world_from_prior.compose(fragment_from_frame.inverse()))
+            state.dissolve(part, MAP_GRAPH)
+        sigma = math.sqrt(self._config.session.prior_variance)
+        state.graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
+
+    # --- the paper profile ------------------------------------------------------------------
+
+    def _paper(
+        self, state: MapState, session: SessionTrack, frame: int, times: StageTimes
+    ) -> tuple[Step, gtsam.Pose2]:
+        """The authors' odometry factor (the fallback and the cross-session factor); returns
+        the step and the frame's initial guess."""
+        graph = state.graph
+        state.add_to_part(frame, MAP_GRAPH)
+        if session.frames:
+            previous = session.frames[-1]
+        elif self._config.session.cross_session_odometry and (frame - 1) in graph:
+            previous = frame - 1
+        else:
+            return Step("first"), gtsam.Pose2()
+        fit = self._registrar.register(state.view(previous), state.view(frame), times)
+        boundary = not session.frames
+        if fit.estimate is None and boundary:
+            return Step.of("boundary-skipped", fit), gtsam.Pose2()
+        if fit.estimate is None:
+            previous_from_frame = session.last_transform
+            cov = np.eye(3) * self._config.session.odometry_fallback_variance
+            status: OdometryStatus = "fallback"
+        else:
+            previous_from_frame = pose2(fit.estimate.pose)
+            cov = fit.estimate.cov
+            status = "boundary" if boundary else "ok"
+        if not boundary:
+            session.last_transform = previous_from_frame
+        graph.add_between(previous, frame, previous_from_frame, cov)
+        step = Step.of(status, fit, previous if fit.estimate is not None else -1)
+        return step, graph.pose(previous).compose(previous_from_frame)

@@ -157,6 +157,7 @@ def photometric_agreement(
     a_from_b: tuple[float, float, float] | NDArray[np.float64],
     camera: Camera,
     min_overlap_fraction: float = MIN_OVERLAP_FRACTION,
+    detail_sigma_px: float = 0.0,
 ) -> Agreement:
     """How well frame b's image agrees with frame a's under the pose ``a_from_b``.
 
@@ -171,6 +172,11 @@ def photometric_agreement(
         The calibrated camera (``K``, ``T_RC``) of both frames.
     min_overlap_fraction
         Overlaps below this fraction of thumbnail a's pixels are not judged.
+    detail_sigma_px
+        When positive, both images first lose their shading: each pixel minus the Gaussian
+        mean (standard deviation ``detail_sigma_px`` thumbnail pixels) of the overlap around
+        it, and the NCC is taken over the overlap shrunk by one pixel. Vignetting and light
+        that move with the camera then no longer lower the score of a true fit.
 
     Returns
     -------
@@ -197,14 +203,32 @@ def photometric_agreement(
     fraction = count / mask.size
     if count == 0 or fraction < min_overlap_fraction:
         return Agreement(math.nan, count, fraction)
-    a = thumb_a.pixels[mask].astype(np.float64)
-    b = warped[mask].astype(np.float64)
+    if detail_sigma_px > 0.0:
+        inside = mask.astype(np.float32)
+        image_a = _detail(thumb_a.pixels, inside, detail_sigma_px)
+        image_b = _detail(warped, inside, detail_sigma_px)
+        mask = cv2.erode(mask.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+        a, b = image_a[mask].astype(np.float64), image_b[mask].astype(np.float64)
+    else:
+        a = thumb_a.pixels[mask].astype(np.float64)
+        b = warped[mask].astype(np.float64)
     a -= a.mean()
     b -= b.mean()
     denominator = math.sqrt(float(a @ a) * float(b @ b))
     if denominator == 0.0:
         return Agreement(math.nan, count, fraction)
     return Agreement(float(a @ b) / denominator, count, fraction)
+
+
+def _detail(
+    pixels: NDArray[np.uint8], inside: NDArray[np.float32], sigma_px: float
+) -> NDArray[np.float32]:
+    """``pixels`` minus their Gaussian mean over the pixels ``inside`` (normalised
+    convolution, so that the outside does not bleed in)."""
+    image = pixels.astype(np.float32)
+    total = cv2.GaussianBlur(image * inside, (0, 0), sigma_px)
+    weight = cv2.GaussianBlur(inside, (0, 0), sigma_px)
+    return np.asarray(image - total / np.maximum(weight, 1e-6), np.float32)
 
 
 def _thumbnail_from_full(factor: int) -> NDArray[np.float64]:

@@ -17,12 +17,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import Kernel
 from gtslam.features import Features
+from gtslam.photometric import Thumbnail
 from gtslam.place import BowVector, Vocabulary
 
 if TYPE_CHECKING:
     import gtsam
 
 __all__ = [
+    "MAP_GRAPH",
     "FrameInput",
     "FrameRecord",
     "FrameSink",
@@ -37,14 +39,33 @@ __all__ = [
 ]
 
 #: Odometry outcome of a frame: ``"first"`` (first frame of a session, no odometry),
-#: ``"ok"``, ``"fallback"`` (matching or estimation failed: the previous transform with the
-#: fallback covariance), ``"boundary"`` (the paper profile's odometry factor from the previous
+#: ``"ok"`` (a verified step from the session's last verified frame, or from the frame before
+#: it when that one could not be verified), ``"fragment"`` (no step could be verified: the
+#: frame starts a new fragment of its session, docs/method.md §10), ``"fallback"`` (the paper
+#: profile: matching or estimation failed, so the previous transform with the fallback
+#: covariance), ``"boundary"`` (the paper profile's odometry factor from the previous
 #: session's last frame) or ``"boundary-skipped"`` (that cross-session match failed; no factor).
-OdometryStatus = Literal["first", "ok", "fallback", "boundary", "boundary-skipped"]
-#: Why a fit (odometry or loop candidate) was accepted or rejected.
-Reason = Literal["accepted", "no-overlap", "few-matches", "estimation-failed", "covariance"]
+OdometryStatus = Literal["first", "ok", "fragment", "fallback", "boundary", "boundary-skipped"]
+#: Why a fit (odometry or loop candidate) was accepted or rejected: the gates of
+#: docs/method.md §6.1 and the checks of §10 (``"support"``, ``"ambiguous"``, ``"motion"``,
+#: ``"photometric"``); ``"link"`` is a verified loop between two parts of the map that are not
+#: joined yet (a fragment and the map): it becomes a factor when they join.
+Reason = Literal[
+    "accepted",
+    "no-overlap",
+    "few-matches",
+    "estimation-failed",
+    "covariance",
+    "support",
+    "ambiguous",
+    "motion",
+    "photometric",
+    "link",
+]
 #: Kinds of :class:`GraphOp`.
-OpKind = Literal["prior", "between", "anchor", "guess", "update"]
+OpKind = Literal["prior", "between", "anchor", "guess", "update", "fragment", "attach"]
+#: The :attr:`GraphOp.graph` of the map's own graph (fragments are numbered 0, 1, ...).
+MAP_GRAPH = -1
 
 
 @dataclass(slots=True)
@@ -63,7 +84,14 @@ class StageTimes:
 class FrameRecord:
     """One inserted frame: global id, session, index in the session, odometry outcome, KLD
     score (NaN for methods that do not compute it), stage timings and the caller's
-    ``source`` ids of the frame (e.g. the dataset's session and frame index) if given."""
+    ``source`` ids of the frame (e.g. the dataset's session and frame index) if given.
+
+    The odometry fit behind the outcome: ``reason`` (why the last fit tried was accepted or
+    rejected), its ``inliers`` and ``matches`` (-1 when none was tried), ``odometry_from``
+    (the frame the accepted step starts from, -1 without one) and ``step``, that step's pose
+    of this frame in that one (x, y, theta; ``None`` without one). ``fragment`` numbers the
+    fragments of the session (0 for its first, docs/method.md §10).
+    """
 
     frame: int
     session: int
@@ -72,6 +100,12 @@ class FrameRecord:
     kld: float
     times: StageTimes
     source: tuple[int, int] | None = None
+    reason: Reason = "accepted"
+    inliers: int = -1
+    matches: int = -1
+    odometry_from: int = -1
+    step: tuple[float, float, float] | None = None
+    fragment: int = 0
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -130,13 +164,16 @@ class Observation:
     """What one image yields before it meets the map (:meth:`gtslam.Slam.observe`): its ORB
     features, the per-channel intensity counts the KLD methods score (``None`` for the
     others), the PNG-compressed gray image the JIH method compares (``None`` for the others)
-    and the seconds it took. ``maker`` identifies the settings it was made with."""
+    and the seconds it took. ``maker`` identifies the settings it was made with;
+    ``thumbnail`` is the gray thumbnail the photometric check compares (``None`` when the
+    checks are off)."""
 
     features: Features
     counts: NDArray[np.uint64] | None
     gray_png: bytes | None
     seconds: float
     maker: tuple[object, ...] = field(repr=False)
+    thumbnail: Thumbnail | None = None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -157,7 +194,10 @@ class GraphOp:
 
     ``measurement`` is the pose (x, y, theta) of a prior, between factor, anchor or guess;
     ``covariance`` the prior's sigmas (3) or the between factor's or anchor's row-major
-    covariance (9).
+    covariance (9). ``graph`` is the graph it acts on: :data:`MAP_GRAPH` or a fragment's
+    number. Two kinds act on the map's fragments rather than on one graph: ``"fragment"``
+    starts fragment ``key_a`` (its first frame ``key_b``) and ``"attach"`` dissolves fragment
+    ``key_a`` into graph ``key_b`` after its frames and factors were added there.
     """
 
     kind: OpKind
@@ -168,19 +208,23 @@ class GraphOp:
     kernel: Kernel = "none"
     kernel_c: float = 1.0
     loop: bool = False
+    graph: int = MAP_GRAPH
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class StoredFrame:
     """Everything one frame added to a map (what :meth:`FrameSink.add_frame` writes).
 
-    ``pose`` is the frame's estimate right after its insertion, ``last_transform`` its
-    session's odometry state, ``baseline`` the KLD baseline's counts after the frame when the
-    frame joined the baseline (written only; :attr:`gtslam.mapstore.MapStore.baseline` holds
-    the latest as ``(session, counts)`` after its history is read), ``gray`` the PNG gray image
-    for ``jih``, ``histogram`` the frame's own ``(C, 256)`` counts (KLD methods) and ``bow`` its
-    bag-of-words vector (``None`` when it had none at insertion and none was stored when its
-    session ended; a replay then transforms its descriptors).
+    ``pose`` is the frame's estimate right after its insertion (NaN while it is not on the map),
+    ``last_transform``, ``verified``, ``pending``, ``has_step`` and ``fragments`` its session's
+    odometry state after it (:class:`gtslam.mapstate.SessionTrack`), ``baseline`` the KLD
+    baseline's counts after the frame when the frame joined the baseline (written only;
+    :attr:`gtslam.mapstore.MapStore.baseline` holds the latest as ``(session, counts)`` after
+    its history is read), ``gray`` the PNG gray image for ``jih``, ``histogram`` the frame's own
+    ``(C, 256)`` counts (KLD methods) and ``bow`` its bag-of-words vector (``None`` when it had
+    none at insertion and none was stored when its session ended; a replay then transforms its
+    descriptors) and ``thumbnail`` the photometric check's thumbnail (``None`` when the checks
+    are off); ``part`` the graph the frame joined (:data:`MAP_GRAPH` or a fragment's number).
     """
 
     record: FrameRecord
@@ -193,6 +237,12 @@ class StoredFrame:
     baseline: NDArray[np.uint64] | None = None
     histogram: NDArray[np.uint64] | None = None
     bow: BowVector | None = None
+    verified: int = -1
+    pending: int = -1
+    has_step: bool = False
+    fragments: int = 1
+    thumbnail: Thumbnail | None = None
+    part: int = MAP_GRAPH
 
 
 class FrameSink(Protocol):

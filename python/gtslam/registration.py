@@ -1,24 +1,59 @@
 """Registration of two frames: descriptor matching, the robust SE(2) estimate and the checks
-that decide whether the fit is usable (docs/method.md §4, §6.1). Odometry and loop
+that decide whether the fit is usable (docs/method.md §4, §6.1, §10). Odometry and loop
 verification share it.
+
+With ``config.checks.enabled`` (the default profile) a fit must pass, besides the paper's
+gates (enough matches, a positive-definite covariance), the checks of docs/method.md §10:
+*support* (inliers and inlier fraction), *ambiguous* (the best distinct RANSAC hypothesis
+is not nearly as good), *motion* (odometry only: close to the constant-velocity prediction)
+and *photometric* (the thumbnails agree in the shared footprint). The verdict names the first
+check that failed.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from time import perf_counter
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
+from gtslam.camera import Camera
 from gtslam.config import Config, EstimatorConfig
 from gtslam.errors import EstimationError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.features import Features
 from gtslam.matching import match_features
+from gtslam.photometric import Thumbnail, photometric_agreement
 from gtslam.records import Reason, StageTimes
+from gtslam.se2 import between, transform_points
 
-__all__ = ["Registration", "register", "robust_fit"]
+__all__ = ["MotionPrior", "Registrar", "Registration", "View", "robust_fit"]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class View:
+    """What registration needs of one frame: its features and, for the photometric check,
+    its thumbnail (``None`` when the checks are off)."""
+
+    features: Features
+    thumbnail: Thumbnail | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class MotionPrior:
+    """The predicted ``query_from_train`` of an odometry step (x, y, theta) and the standard
+    deviations (x [m], y [m], theta [rad]) of the prediction."""
+
+    pose: tuple[float, float, float]
+    sigmas: tuple[float, float, float]
+
+    def distance(self, pose: ArrayLike) -> float:
+        """The Mahalanobis distance of ``pose`` from the prediction (the error's components
+        in the predicted frame, angle wrapped, over the sigmas)."""
+        error = between(np.asarray(self.pose, dtype=np.float64), pose)
+        return float(np.linalg.norm(error / np.asarray(self.sigmas, dtype=np.float64)))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -26,11 +61,14 @@ class Registration:
     """The outcome of registering ``train`` to ``query``: the number of ratio-test ``matches``
     and, when the fit is usable, ``estimate`` (the pose of ``train`` in ``query``, i.e.
     ``query_from_train``, with its covariance); otherwise ``estimate`` is ``None`` and
-    ``reason`` says why."""
+    ``reason`` says why. ``inliers`` is the fit's inlier count (-1 without a fit) and ``ncc``
+    its photometric agreement (NaN when not judged)."""
 
     matches: int
     estimate: RobustEstimate | None
     reason: Reason
+    inliers: int = -1
+    ncc: float = math.nan
 
     @property
     def usable(self) -> bool:
@@ -38,34 +76,175 @@ class Registration:
         return self.estimate is not None
 
 
-def register(query: Features, train: Features, config: Config, times: StageTimes) -> Registration:
-    """Match ``query`` to ``train`` and estimate ``query_from_train``; the fit is refused with
-    too few matches (``"few-matches"``) or a degenerate fit or covariance
-    (``"estimation-failed"``). Matching and estimation time go to ``times``."""
-    tick = perf_counter()
-    matches = match_features(query, train, config.matcher.ratio, config.matcher.method)
-    times.match_s += perf_counter() - tick
-    count = len(matches)
-    if count < config.loop.min_matches:
-        return Registration(count, None, "few-matches")
-    points_query, points_train = matches.points(query, train)
-    tick = perf_counter()
-    try:
-        estimate = robust_fit(points_query, points_train, config.estimator)
-    except EstimationError:
-        return Registration(count, None, "estimation-failed")
-    finally:
-        times.estimate_s += perf_counter() - tick
-    if not _positive_definite(estimate.cov):
-        return Registration(count, None, "estimation-failed")
-    return Registration(count, estimate, "accepted")
+class Registrar:
+    """Registers frames with one configuration's matching, estimation and checks.
+
+    Parameters
+    ----------
+    config : Config
+        The matcher, estimator, loop-gate and check settings.
+    camera : Camera
+        The camera of every frame (the photometric check's homography).
+    """
+
+    def __init__(self, config: Config, camera: Camera) -> None:
+        self._config = config
+        self._camera = camera
+
+    def register(
+        self,
+        query: View,
+        train: View,
+        times: StageTimes,
+        motion: MotionPrior | None = None,
+        skip: bool = False,
+    ) -> Registration:
+        """Match ``query`` to ``train``, estimate ``query_from_train`` and judge the fit: too
+        few matches (``"few-matches"``), a degenerate fit or covariance
+        (``"estimation-failed"``), then, with the checks on, ``"support"``, ``"ambiguous"``,
+        ``"motion"`` (only with a ``motion`` prior) and ``"photometric"`` (at
+        ``checks.skip_min_ncc`` for a ``skip``: an odometry step over an unverified frame).
+        When the ratio test leaves too few matches or too little support, the frames are
+        matched again at ``checks.loose_ratio``, and a fit from those matches must agree
+        photometrically as an ambiguous fit must. Matching and estimation time go to
+        ``times``, the checks' to ``times.estimate_s``."""
+        config = self._config
+        checks = config.checks
+        verdict = self._register(query, train, times, config.matcher.ratio, motion, skip, False)
+        loose = checks.enabled and checks.loose_ratio > config.matcher.ratio
+        if verdict.usable or not loose or verdict.reason not in ("few-matches", "support"):
+            return verdict
+        second = self._register(query, train, times, checks.loose_ratio, motion, skip, True)
+        return second if second.usable else verdict
+
+    def _register(
+        self,
+        query: View,
+        train: View,
+        times: StageTimes,
+        ratio: float,
+        motion: MotionPrior | None,
+        skip: bool,
+        contested: bool,
+    ) -> Registration:
+        """:meth:`register` with matches at the ratio test's ``ratio``; ``contested`` holds
+        every fit to the ambiguous fits' photometric bar."""
+        config = self._config
+        tick = perf_counter()
+        matches = match_features(query.features, train.features, ratio, config.matcher.method)
+        times.match_s += perf_counter() - tick
+        count = len(matches)
+        if count < config.loop.min_matches:
+            return Registration(count, None, "few-matches")
+        points_query, points_train = matches.points(query.features, train.features)
+        checks = config.checks
+        tick = perf_counter()
+        try:
+            if not checks.enabled:
+                estimate = robust_fit(points_query, points_train, config.estimator)
+                usable = _positive_definite(estimate.cov)
+                reason: Reason = "accepted" if usable else "estimation-failed"
+                return Registration(count, estimate if usable else None, reason, estimate.inliers)
+            return self._hypotheses(
+                query, train, points_query, points_train, motion, skip, contested
+            )
+        except EstimationError:
+            return Registration(count, None, "estimation-failed")
+        finally:
+            times.estimate_s += perf_counter() - tick
+
+    def _hypotheses(
+        self,
+        query: View,
+        train: View,
+        points_query: NDArray[np.float64],
+        points_train: NDArray[np.float64],
+        motion: MotionPrior | None,
+        skip: bool,
+        contested: bool,
+    ) -> Registration:
+        """Fit and check up to ``checks.hypotheses`` motions: when a fit fails a check other
+        than support, the next is fitted to the matches it does not explain (on a floor that
+        repeats, the true motion is most often the runner-up) and must then agree
+        photometrically as an ambiguous fit must."""
+        config = self._config
+        checks = config.checks
+        count = len(points_query)
+        first: Registration | None = None
+        for attempt in range(checks.hypotheses):
+            estimate = robust_fit(
+                points_query, points_train, config.estimator, checks.runner_up_search
+            )
+            if not _positive_definite(estimate.cov):
+                verdict = Registration(count, None, "estimation-failed", estimate.inliers)
+                return first or verdict
+            reason, ncc = self._check(
+                query, train, estimate, len(points_query), motion, skip, contested or attempt > 0
+            )
+            if reason == "accepted":
+                return Registration(count, estimate, reason, estimate.inliers, ncc)
+            first = first or Registration(count, None, reason, estimate.inliers, ncc)
+            if reason == "support":
+                break
+            residual = np.linalg.norm(
+                points_query - transform_points(estimate.pose, points_train), axis=1
+            )
+            rest = residual >= config.estimator.ransac_threshold_m
+            if np.count_nonzero(rest) < max(config.loop.min_matches, checks.min_inliers):
+                break
+            points_query, points_train = points_query[rest], points_train[rest]
+        assert first is not None
+        return first
+
+    def _check(
+        self,
+        query: View,
+        train: View,
+        estimate: RobustEstimate,
+        matches: int,
+        motion: MotionPrior | None,
+        skip: bool,
+        contested: bool,
+    ) -> tuple[Reason, float]:
+        """The first check ``estimate`` fails (``"accepted"`` if none) and its NCC;
+        ``contested``: a better-supported motion was rejected before it."""
+        checks = self._config.checks
+        inliers = estimate.inliers
+        if inliers < checks.min_inliers or inliers < checks.min_inlier_fraction * matches:
+            return "support", math.nan
+        runner_up = estimate.runner_up_inliers / inliers
+        if runner_up > checks.max_runner_up_ratio:
+            return "ambiguous", math.nan
+        if motion is not None and motion.distance(estimate.pose) > checks.max_motion_mahalanobis:
+            return "motion", math.nan
+        if query.thumbnail is None or train.thumbnail is None:
+            return "accepted", math.nan
+        agreement = photometric_agreement(
+            query.thumbnail,
+            train.thumbnail,
+            estimate.pose,
+            self._camera,
+            detail_sigma_px=checks.ncc_detail_px,
+        )
+        if not agreement.judged:
+            return "accepted", math.nan
+        needed = checks.min_ncc
+        if contested or runner_up >= checks.ambiguous_runner_up_ratio:
+            needed = max(needed, checks.ambiguous_min_ncc)
+        if skip:
+            needed = max(needed, checks.skip_min_ncc)
+        return ("accepted" if agreement.ncc >= needed else "photometric"), agreement.ncc
 
 
 def robust_fit(
-    points_query: ArrayLike, points_train: ArrayLike, settings: EstimatorConfig
+    points_query: ArrayLike,
+    points_train: ArrayLike,
+    settings: EstimatorConfig,
+    runner_up_search: float = 0.0,
 ) -> RobustEstimate:
     """:func:`gtslam.estimate_transform` of matched floor points with the estimator settings
-    of a configuration: ``query_from_train`` (``EstimationError`` for degenerate geometry)."""
+    of a configuration: ``query_from_train`` (``EstimationError`` for degenerate geometry);
+    ``runner_up_search`` is its ``ransac_runner_up_ratio``."""
     return estimate_transform(
         points_query,
         points_train,
@@ -75,6 +254,7 @@ def robust_fit(
         init=settings.init,
         ransac_threshold_m=settings.ransac_threshold_m,
         max_iterations=settings.max_iterations,
+        ransac_runner_up_ratio=runner_up_search,
     )
 
 

@@ -50,8 +50,20 @@ LOOP_COLUMNS = (
     "accepted",
     "reason",
 )
-#: ``frames.csv``: each frame's odometry outcome and KLD score (empty where not computed).
-FRAME_COLUMNS = ("session", "frame", "odometry", "kld")
+#: ``frames.csv``: each frame's fragment of its session, whether it is on the final map
+#: (``attached``: 1 or 0), its odometry outcome with the reason of the last fit tried and that
+#: fit's inliers and matches (-1: none tried), and its KLD score (empty where not computed).
+FRAME_COLUMNS = (
+    "session",
+    "frame",
+    "fragment",
+    "attached",
+    "odometry",
+    "reason",
+    "inliers",
+    "matches",
+    "kld",
+)
 TIME_COLUMNS = (
     "session",
     "frame",
@@ -76,6 +88,16 @@ class RunResult:
     loops: list[LoopRecord]
     frames: list[FrameRecord]
     frame_index: list[tuple[int, int]]
+
+    def located(self) -> list[bool]:
+        """Whether each frame (by global id) is on the final map."""
+        rows: dict[int, int] = {}
+        located = []
+        for record in self.frames:
+            row = rows.get(record.session, 0)
+            rows[record.session] = row + 1
+            located.append(bool(np.isfinite(self.final[record.session][row]).all()))
+        return located
 
 
 def run_dataset(
@@ -191,12 +213,13 @@ def write_csv(path: Path, columns: Sequence[str], rows: Iterable[Sequence[object
 def _pose_rows(
     poses: dict[int, NDArray[np.float64]], result: RunResult
 ) -> Iterable[Sequence[object]]:
+    """One row per frame; ``nan`` in x, y, theta for a frame not on the map."""
     indices: dict[int, list[int]] = {}
     for session, index in result.frame_index:
         indices.setdefault(session, []).append(index)
     for session, array in poses.items():
         for index, (x, y, theta) in zip(indices.get(session, []), array, strict=True):
-            yield (session, index, _number(x), _number(y), _number(theta))
+            yield (session, index, repr(float(x)), repr(float(y)), repr(float(theta)))
 
 
 def write_outputs(out: Path, result: RunResult) -> None:
@@ -209,6 +232,7 @@ def write_outputs(out: Path, result: RunResult) -> None:
         lines = [
             f"{index} {x!r} {y!r} 0.0 0.0 0.0 {math.sin(theta / 2)!r} {math.cos(theta / 2)!r}"
             for index, (x, y, theta) in zip(indices, array.tolist(), strict=True)
+            if math.isfinite(x)  # TUM files list the located frames only
         ]
         (out / f"poses_s{session}.tum").write_text(
             "".join(line + "\n" for line in lines), encoding="utf-8"
@@ -236,8 +260,17 @@ def write_outputs(out: Path, result: RunResult) -> None:
         out / "frames.csv",
         FRAME_COLUMNS,
         (
-            (*where[r.frame], r.odometry, "" if math.isnan(r.kld) else repr(r.kld))
-            for r in result.frames
+            (
+                *where[r.frame],
+                r.fragment,
+                int(attached),
+                r.odometry,
+                r.reason,
+                r.inliers,
+                r.matches,
+                "" if math.isnan(r.kld) else repr(r.kld),
+            )
+            for r, attached in zip(result.frames, result.located(), strict=True)
         ),
     )
     write_csv(

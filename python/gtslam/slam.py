@@ -9,7 +9,6 @@ file, storage (:mod:`gtslam.mapstore`) behind the :class:`~gtslam.records.FrameS
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Iterable, Iterator
 from os import PathLike
@@ -22,13 +21,12 @@ from numpy.typing import ArrayLike, NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError, MapError
-from gtslam.graph import PoseGraph
 from gtslam.lookahead import insert_with_lookahead
 from gtslam.loop_closing import LoopCloser
 from gtslam.mapstate import MapState
 from gtslam.mapstore import MapStore
 from gtslam.observation import Observer
-from gtslam.odometry import add_odometry
+from gtslam.odometry import Odometry
 from gtslam.place import Vocabulary
 from gtslam.place_index import PlaceIndex
 from gtslam.records import (
@@ -39,6 +37,7 @@ from gtslam.records import (
     Observation,
     StageTimes,
 )
+from gtslam.registration import Registrar
 from gtslam.se2 import pose2
 from gtslam.threads import serialised
 
@@ -100,12 +99,15 @@ class Slam:
         self._policy = config.policy
         self._observer = Observer(config, camera)
         self._sink = _sink
-        self._state = MapState(
-            PoseGraph(config.backend, log=_sink is not None),
+        self._state = MapState.empty(
+            config.backend,
+            _sink is not None,
             PlaceIndex(config, vocabulary),
             self._policy.signal.tracker(config.texture),
         )
-        self._loops = LoopCloser(config, camera.footprint(config.ground.projection))
+        registrar = Registrar(config, camera)
+        self._odometry = Odometry(config, registrar)
+        self._loops = LoopCloser(config, camera.footprint(config.ground.projection), registrar)
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
         self._lock = threading.RLock()
         self._closed = False
@@ -277,7 +279,8 @@ class Slam:
         without a colour signal) of the camera's size, or its :meth:`observe` result made
         ahead (its time counts in the frame's record). ``prior`` is a pose (x, y, theta) [m,
         rad] of the robot in the world, added with variance ``config.session.prior_variance``
-        (the paper's driver passes the ground truth for each session's first frame).
+        (the paper's driver passes the ground truth for each session's first frame); without
+        one a later session floats as a fragment until loops place it (default profile).
         ``source`` holds the caller's ids of the frame (``gtslam run`` passes the dataset's
         session and frame index), kept in :meth:`frames` and in the map file.
 
@@ -314,6 +317,7 @@ class Slam:
             session.session_id, (observation.counts, observation.gray_png)
         )
         state.features.append(observation.features)
+        state.thumbnails.append(observation.thumbnail)
         times.features_s = ahead + perf_counter() - start
 
         loops_before = len(state.loops)
@@ -321,27 +325,23 @@ class Slam:
         vector = state.places.vector(observation.features)
         state.places.add(frame, observation.features, vector)
         times.place_s += perf_counter() - tick
-        status, world_from_frame = add_odometry(state, session, frame, self._config, times)
-        if world_from_prior is not None:
-            sigma = math.sqrt(self._config.session.prior_variance)
-            state.graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
-            world_from_frame = world_from_prior
-        elif status in ("first", "boundary-skipped"):
-            state.graph.add_prior(frame, world_from_frame, self._config.session.weak_prior_sigmas)
-        state.graph.insert(frame, world_from_frame)
+        step = self._odometry.add(state, session, frame, world_from_prior, times)
+        part = state.part[frame]
         session.frames.append(frame)
 
         if self._policy.overlap_gate:
-            self._timed_optimize(times)
+            self._timed_optimize(frame, times)
         if vector is not None:
             self._loops.close(state, frame, vector, score, times)
-        self._timed_optimize(times)
+        self._timed_optimize(frame, times)
         times.total_s = ahead + perf_counter() - start
         index = len(session.frames) - 1
-        record = FrameRecord(frame, session.session_id, index, status, score, times, source)
+        record = FrameRecord(
+            frame, session.session_id, index, step.status, score, times, source, *step.verdict
+        )
         state.records.append(record)
         if self._sink is not None:
-            stored = state.stored_frame(record, loops_before, observation, vector)
+            stored = state.stored_frame(record, loops_before, observation, vector, part)
             self._sink.add_frame(stored)
         return frame
 
@@ -354,9 +354,9 @@ class Slam:
         inserted, no later one."""
         return insert_with_lookahead(self.observe, self.insert_frame, frames)
 
-    def _timed_optimize(self, times: StageTimes) -> None:
+    def _timed_optimize(self, frame: int, times: StageTimes) -> None:
         tick = perf_counter()
-        self._state.graph.optimize()
+        self._state.optimize(frame)
         times.backend_s += perf_counter() - tick
 
     # --- results ----------------------------------------------------------------------------
@@ -364,7 +364,8 @@ class Slam:
     @serialised
     def poses(self) -> dict[int, NDArray[np.float64]]:
         """Current estimates per session: ``{session_id: (N, 3) array of x, y, theta}`` in
-        frame order (finished sessions of ``original-many`` keep their final map)."""
+        frame order, NaN rows for frames not on the map (docs/method.md §10); finished
+        sessions of ``original-many`` keep their final map."""
         return self._state.poses()
 
     @serialised

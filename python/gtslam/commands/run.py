@@ -221,18 +221,26 @@ def continuation(
 
 
 def summary(result: RunResult, seconds: float) -> str:
-    """The one-line summary of a run: frames, odometry fallbacks, fragments (pieces of
-    trajectory that odometry does not join), loop candidates accepted and rejected, time."""
+    """The one-line summary of a run: frames and how many are on the map, odometry fallbacks,
+    fragments (pieces of trajectory that odometry does not join: each session's first part
+    and every part started since), loop candidates accepted and rejected, time; and, for a
+    method without loops, that its later fragments can never join the map."""
     frames = result.frames
     sessions = len({record.session for record in frames})
+    located = sum(result.located())
     fallbacks = sum(record.odometry == "fallback" for record in frames)
-    fragments = sum(record.odometry in ("first", "boundary-skipped") for record in frames)
-    accepted = sum(loop.accepted for loop in result.loops)
-    return (
-        f"{len(frames)} frames in {sessions} sessions, {fallbacks} odometry fallbacks, "
-        f"{fragments} fragments, loops {accepted} accepted / {len(result.loops) - accepted} "
-        f"rejected, {seconds:.1f} s"
+    fragments = sum(
+        record.odometry in ("first", "boundary-skipped", "fragment") for record in frames
     )
+    accepted = sum(loop.accepted for loop in result.loops)
+    line = (
+        f"{len(frames)} frames in {sessions} sessions, {located} on the map, {fallbacks} "
+        f"odometry fallbacks, {fragments} fragments, loops {accepted} accepted / "
+        f"{len(result.loops) - accepted} rejected, {seconds:.1f} s"
+    )
+    if located < len(frames) and result.config.policy.loop_scope == "none":
+        line += f"; {len(frames) - located} frames in fragments that cannot attach (no loops)"
+    return line
 
 
 def resolve_config(args: argparse.Namespace) -> Config | None:

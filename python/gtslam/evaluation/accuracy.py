@@ -1,8 +1,9 @@
 """Accuracy of the runs (docs/method.md §7.1): ``metrics.json`` and the Table I-shaped table.
 
-Each session is scored with its end-of-session estimates (the paper's metric), pooled over all
-frames of all sessions with no alignment (:mod:`gtslam.metrics`); per-session RMSE and the RMSE
-of the final graph (after the last session, docs/method.md §8.1 item 3) are extra columns.
+Each session is scored with its end-of-session estimates (the paper's metric), pooled over the
+located frames of all sessions with no alignment (:mod:`gtslam.metrics`); the share of frames
+located, per-session RMSE and the RMSE of the final graph (after the last session,
+docs/method.md §8.1 item 3) are extra columns.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from numpy.typing import NDArray
 
 from gtslam.evaluation.names import label
 from gtslam.evaluation.rundata import RunData
-from gtslam.metrics import orientation_rmse_deg, position_rmse_m
+from gtslam.metrics import located_fraction, orientation_rmse_deg, position_rmse_m
 
 __all__ = ["ORIENTATION_DIGITS", "POSITION_DIGITS", "markdown_table", "metrics", "rmse"]
 
@@ -27,21 +28,18 @@ Poses = Mapping[int, NDArray[np.float64]]
 
 
 def rmse(estimates: Poses, truth: Poses) -> dict[str, float]:
-    """Pooled position RMSE [m] and orientation RMSE [deg] of ``estimates`` against ``truth``.
+    """Pooled position RMSE [m] and orientation RMSE [deg] of the located frames of
+    ``estimates`` against ``truth``, and the fraction located (``located``).
 
     Raises
     ------
     ValueError
-        A session of ``truth`` has no estimates, a different number of them, or a frame whose
-        estimate is missing (NaN).
+        A session of ``truth`` has no estimates or a different number of them.
     """
-    for session, poses in estimates.items():
-        missing = np.flatnonzero(~np.isfinite(np.asarray(poses, dtype=np.float64)).all(axis=-1))
-        if missing.size:
-            raise ValueError(f"session {session}: frame {missing[0]} has no estimate")
     return {
         "position_rmse_m": position_rmse_m(estimates, truth),
         "orientation_rmse_deg": orientation_rmse_deg(estimates, truth),
+        "located": located_fraction(estimates, truth),
     }
 
 
@@ -51,6 +49,7 @@ def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
     document: dict[str, Any] = {
         "position_rmse_m": {},
         "orientation_rmse_deg": {},
+        "located": {},
         "per_session": {},
         "final_graph": {},
     }
@@ -58,6 +57,7 @@ def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
         pooled = rmse(run.snapshots, truth)
         document["position_rmse_m"][run.name] = pooled["position_rmse_m"]
         document["orientation_rmse_deg"][run.name] = pooled["orientation_rmse_deg"]
+        document["located"][run.name] = rmse(run.final, truth)["located"]
         document["per_session"][run.name] = {
             str(s): rmse({s: run.snapshots.get(s, np.empty((0, 3)))}, {s: truth[s]})
             for s in sorted(truth)
@@ -73,11 +73,11 @@ def _pair(scores: Mapping[str, float]) -> str:
 
 
 def markdown_table(document: Mapping[str, Any]) -> str:
-    """The accuracy table: one row per run, the paper's two columns, then per-session and
-    final-graph ``position / orientation`` pairs."""
+    """The accuracy table: one row per run, the paper's two columns, the share of frames on
+    the final map, then per-session and final-graph ``position / orientation`` pairs."""
     names = list(document["position_rmse_m"])
     sessions = list(next(iter(document["per_session"].values()), {}))
-    header = ["Method", "Position RMSE [m]", "Orientation RMSE [deg]"]
+    header = ["Method", "Position RMSE [m]", "Orientation RMSE [deg]", "Located [%]"]
     header += [f"Session {s} [m / deg]" for s in sessions] + ["Final graph [m / deg]"]
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join(["---"] * len(header)) + "|"]
     for name in names:
@@ -85,6 +85,7 @@ def markdown_table(document: Mapping[str, Any]) -> str:
             label(name, table=True),
             f"{document['position_rmse_m'][name]:.{POSITION_DIGITS}f}",
             f"{document['orientation_rmse_deg'][name]:.{ORIENTATION_DIGITS}f}",
+            f"{100 * document['located'][name]:.1f}",
         ]
         cells += [_pair(document["per_session"][name][s]) for s in sessions]
         cells.append(_pair(document["final_graph"][name]))

@@ -27,7 +27,18 @@ __all__ = [
 
 #: A CSV file as ``{column: array}``.
 Columns = dict[str, NDArray[Any]]
-_INTEGER = {"session", "frame", "cand_session", "cand_frame", "matches", "accepted", "true_loop"}
+_INTEGER = {
+    "session",
+    "frame",
+    "cand_session",
+    "cand_frame",
+    "matches",
+    "accepted",
+    "true_loop",
+    "fragment",
+    "attached",
+    "inliers",
+}
 _TEXT = {"reason", "odometry", "name", "backend"}
 
 

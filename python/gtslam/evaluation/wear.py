@@ -80,14 +80,14 @@ def wear_grid(
 ) -> WearGrid:
     """Grid the KLD ``scores`` of frames at world points ``centres`` (both per session) into
     cells of ``cell_m`` metres aligned to multiples of ``cell_m``; frames with a NaN score
-    are left out."""
+    or no centre (a frame not on the map) are left out."""
     if not (math.isfinite(cell_m) and cell_m > 0):
         raise ValueError(f"cell_m must be a positive number of metres, got {cell_m}")
     points = np.vstack([np.reshape(centres[s], (-1, 2)) for s in sorted(centres)])
     values = np.concatenate([np.ravel(scores[s]) for s in sorted(centres)])
     if len(points) != len(values):
         raise ValueError(f"{len(points)} frame centres for {len(values)} scores")
-    keep = np.isfinite(values)
+    keep = np.isfinite(values) & np.isfinite(points).all(axis=1)
     points, values = points[keep], values[keep]
     if len(points) == 0:
         raise ValueError("no frame has a KLD score")

@@ -118,8 +118,14 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
             "orb_floor", float(np.median(total) / np.nanmedian(_column(samples, "orb_s")))
         ),
         "memory_per_frame_kb": _target("memory_per_frame_kb", slope / 1e3),
-        "accuracy_growth": _target("accuracy_growth", pooled(last) / pooled(first)),
+        "accuracy_growth": _target("accuracy_growth", _ratio(pooled(last), pooled(first))),
     }
+
+
+def _ratio(value: float, base: float) -> float:
+    """``value / base``; NaN when ``base`` is 0 or NaN (no located frame, or only exact
+    priors, in the base sessions)."""
+    return value / base if base > 0 else float("nan")
 
 
 def _profile_summary(run: ProfileRun, truth: Poses) -> dict[str, Any]:
