@@ -15,7 +15,8 @@ distinct RANSAC hypothesis); ``true_support`` (matches within the RANSAC thresho
 true pose: what a careful method could register by); ``sigma_max_mm`` (root of the largest
 eigenvalue of the position block of the covariance); ``overlap`` (ground-truth footprint
 overlap fraction); ``ncc`` and ``ncc_overlap`` (photometric agreement of the thumbnails at
-the estimated pose, :mod:`gtslam.photometric`).
+the estimated pose, :mod:`gtslam.photometric`) and ``ncc_detail`` (the same with the shading
+removed, as the default profile's check judges it: ``checks.ncc_detail_px``).
 
 Usage::
 
@@ -72,6 +73,7 @@ COLUMNS = (
     "overlap",
     "ncc",
     "ncc_overlap",
+    "ncc_detail",
 )
 
 Pose = tuple[float, float, float]
@@ -123,6 +125,9 @@ def pair_row(
     error = between(truth, pose)
     error_m, error_deg = math.hypot(error[0], error[1]), abs(math.degrees(error[2]))
     agreement = photometric_agreement(thumb_a, thumb_b, pose, camera)
+    detail = photometric_agreement(
+        thumb_a, thumb_b, pose, camera, detail_sigma_px=config.checks.ncc_detail_px
+    )
     row.update(
         est_x=pose[0],
         est_y=pose[1],
@@ -137,6 +142,7 @@ def pair_row(
         sigma_max_mm=1e3 * math.sqrt(max(float(np.linalg.eigvalsh(cov[:2, :2]).max()), 0.0)),
         ncc=agreement.ncc,
         ncc_overlap=agreement.overlap_fraction,
+        ncc_detail=detail.ncc,
     )
     return row
 
@@ -193,6 +199,7 @@ QUANTITIES = (
     ("runner_up_ratio", -1),
     ("margin", 1),
     ("ncc", 1),
+    ("ncc_detail", 1),
     ("sigma_max_mm", -1),
     ("overlap", 1),
 )

@@ -3,10 +3,12 @@
 Reads the CSV of ``scripts/odometry_diagnostics.py`` (one row per fitted pair, with the NCC of
 the thumbnails at the estimated pose and whether the fit is wrong; pairs two frames apart add
 the wrong fits that trying a frame against an older one gives) and draws the ROC of telling
-true fits (positives) from wrong ones (negatives) by the NCC, with the distributions beside
-it, into a PNG. Prints the AUC, the suggested threshold and, with ``--dataset``, the cost of one
-check against bare ORB on the same full-size image (gray conversion plus ``detectAndCompute``
-with the config's ORB settings), each the median of ``--repeats`` runs in this process.
+true fits (positives) from wrong ones (negatives) by the NCC (``--column``: ``ncc_detail``,
+shading removed as the default profile's check judges it, or the plain ``ncc``), with the
+distributions beside it, into a PNG. Prints the AUC, the suggested threshold and, with
+``--dataset``, the cost of one check against bare ORB on the same full-size image (gray
+conversion plus ``detectAndCompute`` with the config's ORB settings), each the median of
+``--repeats`` runs in this process.
 
 Usage::
 
@@ -92,8 +94,10 @@ def cost(dataset_root: Path, repeats: int) -> str:
     c, s = math.cos(t0), math.sin(t0)
     a_from_b = (c * (x1 - x0) + s * (y1 - y0), -s * (x1 - x0) + c * (y1 - y0), t1 - t0)
     orb_s = median_seconds(bare_orb, repeats)
+    detail = Config.default().checks.ncc_detail_px
     check_s = median_seconds(
-        lambda: photometric_agreement(thumb_a, thumb_b, a_from_b, camera), repeats
+        lambda: photometric_agreement(thumb_a, thumb_b, a_from_b, camera, detail_sigma_px=detail),
+        repeats,
     )
     thumb_s = median_seconds(lambda: thumbnail(image_b), repeats)
     gray = np.asarray(cv2.cvtColor(image_b, cv2.COLOR_BGR2GRAY), np.uint8)
@@ -119,12 +123,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--gaps", default="1,2", help="frame gaps to include (default: 1,2)")
     parser.add_argument("--dataset", type=Path, help="measure the cost on this dataset")
     parser.add_argument("--repeats", type=int, default=21, help="timing repetitions")
+    parser.add_argument(
+        "--column", choices=("ncc_detail", "ncc"), default="ncc_detail", help="the score"
+    )
     args = parser.parse_args(argv)
+    column = args.column
     gaps = {g.strip() for g in args.gaps.split(",")}
     with args.pairs.open() as handle:
         rows = [r for r in csv.DictReader(handle) if r["est_x"] and r["gap"] in gaps]
-    judged = [r for r in rows if r["ncc"] not in ("", "nan")]
-    ncc = np.array([float(r["ncc"]) for r in judged])
+    judged = [r for r in rows if r[column] not in ("", "nan")]
+    ncc = np.array([float(r[column]) for r in judged])
     wrong = np.array([r["wrong"] == "1" for r in judged])
     accepted = np.array([r["accepted"] == "1" and r["gap"] == "1" for r in judged])
     positive, negative = ncc[~wrong], ncc[wrong]
@@ -156,7 +164,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\n".join(lines))
     if args.dataset is not None:
         print(cost(args.dataset, args.repeats))
-    plot(positive, negative, ncc[wrong & accepted], area, threshold, args.out)
+    plot(positive, negative, ncc[wrong & accepted], area, threshold, args.out, column)
     return 0
 
 
@@ -167,6 +175,7 @@ def plot(
     area: float,
     threshold: float,
     out: Path,
+    column: str,
 ) -> None:
     """The ROC and the NCC distributions, side by side."""
     import matplotlib
@@ -194,10 +203,11 @@ def plot(
             np.full(len(accepted_wrong), 1.0),
             "kv",
             ms=5,
-            label=f"wrong odometry fits accepted today ({len(accepted_wrong)})",
+            label=f"wrong odometry fits the paper's gates accept ({len(accepted_wrong)})",
         )
     right.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:.2f}")
-    right.set(xlabel="zero-mean NCC of the thumbnails at the fit", ylabel="fits")
+    shading = ", shading removed" if column == "ncc_detail" else ""
+    right.set(xlabel=f"zero-mean NCC of the thumbnails at the fit{shading}", ylabel="fits")
     right.legend(fontsize=7, loc="upper left")
     figure.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -81,6 +81,7 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         "located",
         "per_session",
         "final_graph",
+        "odometry_steps",
     }
     assert list(document["position_rmse_m"]) == list(METHODS)
     truth = _truth(tiny_dataset)

@@ -316,27 +316,25 @@ class ChecksConfig:
     odometry step reuses the previous one (``session.odometry_fallback_variance``) and a session
     without a pose is held by ``session.weak_prior_sigmas``.
 
-    A fit is usable when it has at least ``min_inliers`` inliers and ``min_inlier_fraction``
-    of the matches (*support*); its runner-up, the best RANSAC hypothesis distinct from it
-    (searched in ``runner_up_search`` of the RANSAC samples), has at most
-    ``max_runner_up_ratio`` of its inliers (*ambiguous*); the two images warped into their
-    shared footprint correlate (zero-mean NCC of the thumbnails, shading removed at
-    ``ncc_detail_px`` thumbnail pixels: :func:`gtslam.photometric.photometric_agreement`)
-    at least ``min_ncc``, and at
-    least ``ambiguous_min_ncc`` when the runner-up has ``ambiguous_runner_up_ratio`` of the
-    inliers or more, or ``skip_min_ncc`` for an odometry step over a frame that could not be
-    verified (*photometric*: such steps see little overlap, where a floor that repeats fits
-    wrongly most often); and an odometry step lies within
-    ``max_motion_mahalanobis`` of the constant-velocity prediction from the last verified step,
-    whose standard deviations per step are ``motion_sigmas`` (x [m], y [m], theta [rad])
-    (*motion*). When a fit fails a check other than support, the next motion is fitted to
-    the matches it leaves unexplained, up to ``hypotheses`` fits; a later one must agree
-    photometrically as an ambiguous fit must. When the ratio test leaves too few matches or
-    too little support, the frames are matched again at ``loose_ratio`` (at most
-    ``matcher.ratio``: never), and those fits too must agree as an ambiguous fit must. A
-    fragment attaches to the map (or to an older
-    fragment) once ``attach_loops`` verified loops agree on where it lies, within
-    ``attach_tolerance_m`` and ``attach_tolerance_rad``.
+    A fit is usable when it has at least ``min_inliers`` inliers and ``min_inlier_fraction`` of
+    the matches (*support*); an odometry step lies within ``max_motion_mahalanobis`` of the
+    constant-velocity prediction from the last verified step, whose standard deviations per step
+    are ``motion_sigmas`` (x [m], y [m], theta [rad]) (*motion*); its runner-up, the best RANSAC
+    hypothesis distinct from it (searched in ``runner_up_search`` of the RANSAC samples), has at
+    most ``max_runner_up_ratio`` of its inliers, unless the images agree at ``strict_min_ncc``
+    (*ambiguous*); and the two images warped into their shared footprint correlate (zero-mean
+    NCC of the thumbnails, shading removed at ``ncc_detail_px`` thumbnail pixels:
+    :func:`gtslam.photometric.photometric_agreement`) at least ``min_ncc``, and at least
+    ``ambiguous_min_ncc`` when the runner-up has ``ambiguous_runner_up_ratio`` of the inliers or
+    more, or ``strict_min_ncc`` for an odometry step over a frame that could not be verified
+    (*photometric*: such steps see little overlap, where a floor that repeats fits wrongly most
+    often). When a fit fails a check other than support, the next motion is fitted to the
+    matches it leaves unexplained, up to ``hypotheses`` fits; a later one must agree
+    photometrically as an ambiguous fit must. When the ratio test leaves too few matches or too
+    little support, the frames are matched again at ``loose_ratio`` (at most ``matcher.ratio``:
+    never), and those fits too must agree as an ambiguous fit must. A fragment attaches to the
+    map (or to an older fragment) once ``attach_loops`` verified loops agree on where it lies,
+    within ``attach_tolerance_m`` and ``attach_tolerance_rad``.
     """
 
     enabled: bool = True
@@ -348,7 +346,7 @@ class ChecksConfig:
     min_ncc: float = 0.55
     ambiguous_runner_up_ratio: float = 0.3
     ambiguous_min_ncc: float = 0.75
-    skip_min_ncc: float = 0.85
+    strict_min_ncc: float = 0.85
     motion_sigmas: tuple[float, float, float] = (0.2, 0.2, 0.6)
     max_motion_mahalanobis: float = 3.0
     hypotheses: int = 3
@@ -374,7 +372,7 @@ class ChecksConfig:
                 (self.runner_up_search, self.min_inlier_fraction),
             )
         _number("checks.ncc_detail_px", self.ncc_detail_px, 0.0, strict=False)
-        for name in ("min_ncc", "ambiguous_min_ncc", "skip_min_ncc"):
+        for name in ("min_ncc", "ambiguous_min_ncc", "strict_min_ncc"):
             _number(f"checks.{name}", getattr(self, name), -1.0, strict=False)
         sigmas = self.motion_sigmas
         if not isinstance(sigmas, tuple) or len(sigmas) != 3:

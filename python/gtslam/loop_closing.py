@@ -58,7 +58,8 @@ class LoopCloser:
         """Verify the best candidates of ``frame`` (of the current session) in score order,
         within the caps of ``config.loop``, recording each in ``state.loops``. A frame of a
         floating fragment gathers links: it verifies up to ``checks.attach_loops`` times as
-        many candidates and does not stop at ``loop.max_loops`` until its fragment attaches."""
+        many candidates and does not stop at ``loop.max_loops`` until its fragment attaches;
+        links (loops to another part) never count towards ``loop.max_loops``."""
         settings = self._config.loop
         widen = 1 if state.located(frame) else self._config.checks.attach_loops
         most = None if settings.max_candidates is None else settings.max_candidates * widen
@@ -82,7 +83,7 @@ class LoopCloser:
                 break
             verified += 1
             record = self._verify(state, frame, candidate, score, kld, times)
-            accepted += record.accepted
+            accepted += record.reason == "accepted"  # links do not end the search
             state.loops.append(record)
 
     def _verify(

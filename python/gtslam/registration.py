@@ -4,10 +4,10 @@ verification share it.
 
 With ``config.checks.enabled`` (the default profile) a fit must pass, besides the paper's
 gates (enough matches, a positive-definite covariance), the checks of docs/method.md §10:
-*support* (inliers and inlier fraction), *ambiguous* (the best distinct RANSAC hypothesis
-is not nearly as good), *motion* (odometry only: close to the constant-velocity prediction)
-and *photometric* (the thumbnails agree in the shared footprint). The verdict names the first
-check that failed.
+*support* (inliers and inlier fraction), *motion* (odometry only: close to the
+constant-velocity prediction), *ambiguous* (the best distinct RANSAC hypothesis is not nearly as
+good, unless the images agree strictly) and *photometric* (the thumbnails agree in the shared
+footprint). The verdict names the first check that failed.
 """
 
 from __future__ import annotations
@@ -103,7 +103,7 @@ class Registrar:
         few matches (``"few-matches"``), a degenerate fit or covariance
         (``"estimation-failed"``), then, with the checks on, ``"support"``, ``"ambiguous"``,
         ``"motion"`` (only with a ``motion`` prior) and ``"photometric"`` (at
-        ``checks.skip_min_ncc`` for a ``skip``: an odometry step over an unverified frame).
+        ``checks.strict_min_ncc`` for a ``skip``: an odometry step over an unverified frame).
         When the ratio test leaves too few matches or too little support, the frames are
         matched again at ``checks.loose_ratio``, and a fit from those matches must agree
         photometrically as an ambiguous fit must. Matching and estimation time go to
@@ -207,33 +207,33 @@ class Registrar:
         contested: bool,
     ) -> tuple[Reason, float]:
         """The first check ``estimate`` fails (``"accepted"`` if none) and its NCC;
-        ``contested``: a better-supported motion was rejected before it."""
+        ``contested``: a better-supported motion was rejected before it. A fit whose runner-up
+        has more than ``max_runner_up_ratio`` of its inliers is ambiguous unless the images
+        agree at ``strict_min_ncc``: geometry cannot choose between the two, the pixels can."""
         checks = self._config.checks
         inliers = estimate.inliers
         if inliers < checks.min_inliers or inliers < checks.min_inlier_fraction * matches:
             return "support", math.nan
-        runner_up = estimate.runner_up_inliers / inliers
-        if runner_up > checks.max_runner_up_ratio:
-            return "ambiguous", math.nan
         if motion is not None and motion.distance(estimate.pose) > checks.max_motion_mahalanobis:
             return "motion", math.nan
-        if query.thumbnail is None or train.thumbnail is None:
-            return "accepted", math.nan
-        agreement = photometric_agreement(
-            query.thumbnail,
-            train.thumbnail,
-            estimate.pose,
-            self._camera,
-            detail_sigma_px=checks.ncc_detail_px,
-        )
-        if not agreement.judged:
-            return "accepted", math.nan
+        ncc = math.nan
+        if query.thumbnail is not None and train.thumbnail is not None:
+            ncc = photometric_agreement(
+                query.thumbnail,
+                train.thumbnail,
+                estimate.pose,
+                self._camera,
+                detail_sigma_px=checks.ncc_detail_px,
+            ).ncc
+        runner_up = estimate.runner_up_inliers / inliers
+        if runner_up > checks.max_runner_up_ratio and not ncc >= checks.strict_min_ncc:
+            return "ambiguous", ncc
         needed = checks.min_ncc
         if contested or runner_up >= checks.ambiguous_runner_up_ratio:
             needed = max(needed, checks.ambiguous_min_ncc)
         if skip:
-            needed = max(needed, checks.skip_min_ncc)
-        return ("accepted" if agreement.ncc >= needed else "photometric"), agreement.ncc
+            needed = max(needed, checks.strict_min_ncc)
+        return ("photometric" if ncc < needed else "accepted"), ncc
 
 
 def robust_fit(

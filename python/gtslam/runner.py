@@ -52,7 +52,9 @@ LOOP_COLUMNS = (
 )
 #: ``frames.csv``: each frame's fragment of its session, whether it is on the final map
 #: (``attached``: 1 or 0), its odometry outcome with the reason of the last fit tried and that
-#: fit's inliers and matches (-1: none tried), and its KLD score (empty where not computed).
+#: fit's inliers and matches (-1: none tried), the accepted step (the dataset frame it starts
+#: from, -1 without one, and the frame's pose in that one; empty without one) and its KLD
+#: score (empty where not computed).
 FRAME_COLUMNS = (
     "session",
     "frame",
@@ -62,6 +64,10 @@ FRAME_COLUMNS = (
     "reason",
     "inliers",
     "matches",
+    "step_from",
+    "step_x",
+    "step_y",
+    "step_theta",
     "kld",
 )
 TIME_COLUMNS = (
@@ -268,6 +274,8 @@ def write_outputs(out: Path, result: RunResult) -> None:
                 r.reason,
                 r.inliers,
                 r.matches,
+                -1 if r.odometry_from < 0 else where[r.odometry_from][1],
+                *(("", "", "") if r.step is None else (repr(v) for v in r.step)),
                 "" if math.isnan(r.kld) else repr(r.kld),
             )
             for r, attached in zip(result.frames, result.located(), strict=True)

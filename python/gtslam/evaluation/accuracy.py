@@ -16,6 +16,7 @@ from numpy.typing import NDArray
 
 from gtslam.evaluation.names import label
 from gtslam.evaluation.rundata import RunData
+from gtslam.evaluation.steps import odometry_steps
 from gtslam.metrics import located_fraction, orientation_rmse_deg, position_rmse_m
 
 __all__ = ["ORIENTATION_DIGITS", "POSITION_DIGITS", "markdown_table", "metrics", "rmse"]
@@ -44,14 +45,16 @@ def rmse(estimates: Poses, truth: Poses) -> dict[str, float]:
 
 
 def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
-    """The ``metrics.json`` document: pooled snapshot RMSE per run, per-session snapshot RMSE
-    (keyed by the session number as text) and final-graph RMSE."""
+    """The ``metrics.json`` document: pooled snapshot RMSE per run, the share of frames on the
+    final map, per-session snapshot RMSE (keyed by the session number as text), final-graph
+    RMSE and the odometry steps against the truth (:func:`odometry_steps`)."""
     document: dict[str, Any] = {
         "position_rmse_m": {},
         "orientation_rmse_deg": {},
         "located": {},
         "per_session": {},
         "final_graph": {},
+        "odometry_steps": {},
     }
     for run in runs:
         pooled = rmse(run.snapshots, truth)
@@ -63,6 +66,7 @@ def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
             for s in sorted(truth)
         }
         document["final_graph"][run.name] = rmse(run.final, truth)
+        document["odometry_steps"][run.name] = odometry_steps(run, truth)
     return document
 
 

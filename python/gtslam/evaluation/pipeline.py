@@ -21,6 +21,7 @@ from gtslam.evaluation.options import EvaluationOptions
 from gtslam.evaluation.report import write_report
 from gtslam.evaluation.rundata import RunData, ground_truth
 from gtslam.evaluation.runs import prepare_vocabularies, run_all
+from gtslam.evaluation.steps import step_rows
 from gtslam.evaluation.timing import TIMING_COLUMNS, time_per_frame
 from gtslam.methods import METHODS
 from gtslam.outputs import OutputFolder
@@ -102,7 +103,10 @@ def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_out
         r for r in runs if options.timing_methods is None or r.method in options.timing_methods
     ]
     timing = _timing(dataset, timed, vocabularies, options, out)
-    write_report(out, dataset, runs, table, loops, wear, timing, options)
+    steps = step_rows({r.name: label(r.name) for r in runs}, document["odometry_steps"])
+    write_report(
+        out, dataset, runs, table + "\n" + "\n".join(steps) + "\n", loops, wear, timing, options
+    )
 
 
 def _timing(

@@ -79,10 +79,14 @@ def write_report(
         "",
         "## Accuracy",
         "",
-        "Position and orientation RMSE pooled over all frames, each session scored with its "
-        "estimates at the end of that session, no alignment (the paper's Table I); per-session "
-        "and final-graph (after the last session) RMSE as `position / orientation`. "
-        f"Numbers: [`{paths.METRICS_JSON}`]({paths.METRICS_JSON}).",
+        "Position and orientation RMSE pooled over the located frames, each session scored with "
+        "its estimates at the end of that session, no alignment (the paper's Table I); the "
+        "share of frames on the final map (a frame in a floating fragment has no pose, "
+        "docs/method.md §10); per-session and final-graph (after the last session) RMSE as "
+        "`position / orientation`. Below it, the odometry steps against the ground truth: "
+        "accepted steps more than 1 cm or 1 deg off are wrong; a true step (two successive "
+        "frames) counts as accepted when the later frame's accepted step starts from the "
+        f"earlier and is right. Numbers: [`{paths.METRICS_JSON}`]({paths.METRICS_JSON}).",
         "",
         table,
         "## Trajectories",

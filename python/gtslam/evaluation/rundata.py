@@ -38,6 +38,7 @@ _INTEGER = {
     "fragment",
     "attached",
     "inliers",
+    "step_from",
 }
 _TEXT = {"reason", "odometry", "name", "backend"}
 
@@ -75,8 +76,8 @@ def _per_session(columns: Columns, names: Sequence[str]) -> dict[int, NDArray[np
 @dataclass(frozen=True, slots=True, eq=False)
 class RunData:
     """One run's files: the configuration, the end-of-session and final poses per session
-    (``(N, 3)`` x, y, theta), the loop candidates and timings as columns, and each frame's
-    KLD score per session (NaN for methods without one)."""
+    (``(N, 3)`` x, y, theta), the loop candidates and timings as columns, each frame's KLD
+    score per session (NaN for methods without one) and ``frames.csv`` as columns."""
 
     name: str
     directory: Path
@@ -86,6 +87,7 @@ class RunData:
     loops: Columns
     times: Columns
     kld: dict[int, NDArray[np.float64]]
+    frames: Columns
 
     @classmethod
     def read(cls, directory: Path, name: str | None = None) -> RunData:
@@ -101,6 +103,7 @@ class RunData:
             read_columns(directory / "loops.csv"),
             read_columns(directory / "times.csv"),
             {s: v[:, 0] for s, v in _per_session(frames, ("kld",)).items()},
+            frames,
         )
 
     @property
