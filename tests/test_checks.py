@@ -134,7 +134,8 @@ def test_photometric_rejects_images_that_disagree_and_keeps_a_true_pair(
     elsewhere = frames[9][0]
     truth = between(np.array(pose_a), np.array(pose_b))
     query, train = _pair(rng, [(truth, 40)])
-    registrar = Registrar(_config(hypotheses=1), scene.camera)
+    # a fit explaining every match with no rival is clear and needs no pixels: judge it anyway
+    registrar = Registrar(_config(hypotheses=1, clear_inlier_fraction=1.1), scene.camera)
     a, b, c = thumbnail(image_a), thumbnail(image_b), thumbnail(elsewhere)
     kept = registrar.register(View(query, a), View(train, b), StageTimes())
     assert kept.reason == "accepted"
@@ -144,6 +145,25 @@ def test_photometric_rejects_images_that_disagree_and_keeps_a_true_pair(
     assert rejected.ncc < 0.55
     assert rejected.estimate is None
     assert rejected.inliers == 40
+
+
+def test_a_clear_fit_needs_no_pixels_and_an_unclear_one_does(
+    rng: np.random.Generator, scene: Scene
+) -> None:
+    """No distinct runner-up and (nearly) every match explained: the fit is kept without the
+    photometric check even where the thumbnails disagree; with a share of matches that fit
+    nothing it is judged, and rejected."""
+    frames = list(scene.frames(0))
+    truth = between(np.array(frames[3][1]), np.array(frames[4][1]))
+    here, elsewhere = thumbnail(frames[3][0]), thumbnail(frames[9][0])
+    registrar = Registrar(_config(hypotheses=1), scene.camera)
+    query, train = _pair(rng, [(truth, 40)])
+    clear = registrar.register(View(query, here), View(train, elsewhere), StageTimes())
+    assert clear.reason == "accepted"
+    assert math.isnan(clear.ncc)
+    query, train = _pair(rng, [(truth, 40)], noise=20)
+    judged = registrar.register(View(query, here), View(train, elsewhere), StageTimes())
+    assert judged.reason == "photometric"
 
 
 def test_a_rejected_motion_gives_way_to_the_next_one(

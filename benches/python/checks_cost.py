@@ -4,8 +4,9 @@ one photometric check, each over bare ORB measured in the same run.
     python benches/python/checks_cost.py DATASET [--method kld] [--repeats 3] [--out FILE.md]
 
 The dataset's sessions are fed to two :class:`gtslam.Slam` of the default profile, one with
-``checks.enabled = false`` (every fit used, the odometry fallback), interleaved per repetition
-so that machine drift hits both alike; a frame's work is its ``times.total_s``. Bare ORB is
+``checks.enabled = false`` (every fit used, the odometry fallback), in lockstep: each frame goes
+to both, in alternating order, so that machine drift hits both alike; a frame's work is its
+``times.total_s``. Bare ORB is
 ``extract_features`` on the same images, timed in the same repetition. The photometric check
 is :func:`gtslam.photometric.photometric_agreement` (shading removed, as the check does) on
 successive frames at their true relative pose. Medians over every frame and repetition.
@@ -29,15 +30,24 @@ from gtslam.se2 import between
 
 
 def frame_work(
-    config: Config, dataset: Dataset, images: list[list[np.ndarray]], vocabulary: Vocabulary | None
-) -> list[float]:
-    """Each frame's ``total_s`` when the dataset is mapped with ``config``."""
-    slam = Slam(config, dataset.camera, vocabulary)
+    configs: tuple[Config, Config],
+    dataset: Dataset,
+    images: list[list[np.ndarray]],
+    vocabulary: Vocabulary | None,
+) -> tuple[list[float], list[float]]:
+    """Each frame's ``total_s`` under both ``configs``, the maps built in lockstep."""
+    maps = [Slam(config, dataset.camera, vocabulary) for config in configs]
+    turn = 0
     for session, session_images in zip(dataset.sessions, images, strict=True):
-        slam.new_session(session.session)
+        for slam in maps:
+            slam.new_session(session.session)
         for frame, image in zip(session, session_images, strict=True):
-            slam.insert_frame(image, frame.pose if frame.index == 0 else None)
-    return [record.times.total_s for record in slam.frames()]
+            prior = frame.pose if frame.index == 0 else None
+            for k in (turn, 1 - turn):
+                maps[k].insert_frame(image, prior)
+            turn = 1 - turn
+    first, second = ([r.times.total_s for r in slam.frames()] for slam in maps)
+    return first, second
 
 
 def main() -> None:
@@ -58,8 +68,9 @@ def main() -> None:
     orb: list[float] = []
     check: list[float] = []
     for _ in range(args.repeats):
-        work["checked"] += frame_work(checked, dataset, images, vocabulary)
-        work["unchecked"] += frame_work(unchecked, dataset, images, vocabulary)
+        checked_s, unchecked_s = frame_work((checked, unchecked), dataset, images, vocabulary)
+        work["checked"] += checked_s
+        work["unchecked"] += unchecked_s
         for session_images in images:
             for image in session_images:
                 tick = perf_counter()

@@ -328,13 +328,15 @@ class ChecksConfig:
     ``ambiguous_min_ncc`` when the runner-up has ``ambiguous_runner_up_ratio`` of the inliers or
     more, or ``strict_min_ncc`` for an odometry step over a frame that could not be verified
     (*photometric*: such steps see little overlap, where a floor that repeats fits wrongly most
-    often). When a fit fails a check other than support, the next motion is fitted to the
-    matches it leaves unexplained, up to ``hypotheses`` fits; a later one must agree
-    photometrically as an ambiguous fit must. When the ratio test leaves too few matches or too
-    little support, the frames are matched again at ``loose_ratio`` (at most ``matcher.ratio``:
-    never), and those fits too must agree as an ambiguous fit must. A fragment attaches to the
-    map (or to an older fragment) once ``attach_loops`` verified loops agree on where it lies,
-    within ``attach_tolerance_m`` and ``attach_tolerance_rad``.
+    often); a fit without a distinct runner-up that explains ``clear_inlier_fraction`` of the
+    matches (above 1: none) needs no photometric check. When a fit fails a check other than
+    support, the next motion is fitted to the matches it leaves unexplained, up to
+    ``hypotheses`` fits; a later one must agree photometrically as an ambiguous fit must. When
+    the ratio test leaves an odometry step too few matches or too little support, the frames are
+    matched again at ``loose_ratio`` (at most ``matcher.ratio``: never), and those fits too must
+    agree as an ambiguous fit must. A fragment attaches to the map (or to an older fragment)
+    once ``attach_loops`` verified loops agree on where it lies, within ``attach_tolerance_m``
+    and ``attach_tolerance_rad``.
     """
 
     enabled: bool = True
@@ -350,6 +352,7 @@ class ChecksConfig:
     motion_sigmas: tuple[float, float, float] = (0.2, 0.2, 0.6)
     max_motion_mahalanobis: float = 3.0
     hypotheses: int = 3
+    clear_inlier_fraction: float = 0.9
     loose_ratio: float = 0.8
     attach_loops: int = 3
     attach_tolerance_m: float = 0.02
@@ -381,6 +384,7 @@ class ChecksConfig:
             _number("checks.motion_sigmas", sigma, 0.0)
         _number("checks.max_motion_mahalanobis", self.max_motion_mahalanobis, 0.0)
         _integer("checks.hypotheses", self.hypotheses, 1, 100, _PER_FRAME)
+        _number("checks.clear_inlier_fraction", self.clear_inlier_fraction, 0.0, strict=False)
         _number("checks.loose_ratio", self.loose_ratio, 0.0, strict=False)
         if self.loose_ratio > 1.0:
             raise _fail("checks.loose_ratio", "must be <= 1", self.loose_ratio)

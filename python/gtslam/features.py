@@ -25,7 +25,7 @@ from gtslam.imaging import to_gray
 if TYPE_CHECKING:
     from gtslam.camera import Camera
 
-__all__ = ["PAPER_ORB", "Features", "OrbConfig", "extract_features"]
+__all__ = ["PAPER_ORB", "Features", "OrbConfig", "camera_gray", "extract_features"]
 
 _SCORE_TYPES = {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE}
 
@@ -197,8 +197,11 @@ def _detector(orb: OrbConfig) -> Any:
     return detector
 
 
-def _gray(image: Any, camera: Camera) -> NDArray[np.uint8]:
-    """The gray version of a BGR (H, W, 3) or gray (H, W) / (H, W, 1) uint8 image."""
+def camera_gray(image: Any, camera: Camera) -> NDArray[np.uint8]:
+    """The gray version of a BGR (H, W, 3) or gray (H, W) / (H, W, 1) uint8 image of the
+    camera's size (``TypeError`` / ``ValueError`` naming the problem otherwise): what
+    :func:`extract_features` detects on, so that a caller who needs the gray image too converts
+    once."""
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
         kind = f"dtype {image.dtype}" if isinstance(image, np.ndarray) else type(image).__name__
         raise TypeError(
@@ -259,7 +262,7 @@ def extract_features(
     ConfigError
         ``orb``'s pyramid does not fit the image (:meth:`OrbConfig.pyramid_problem`).
     """
-    gray = _gray(image, camera)
+    gray = camera_gray(image, camera)
     problem = orb.pyramid_problem(camera.width, camera.height)
     if problem is not None:
         raise ConfigError(problem)

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError
-from gtslam.features import extract_features
+from gtslam.features import camera_gray, extract_features
 from gtslam.photometric import thumbnail
 from gtslam.records import Observation
 
@@ -40,14 +40,15 @@ class Observer:
         signal = self._config.policy.signal
         try:
             signal.check(image_bgr)
+            gray = camera_gray(image_bgr, self._camera)  # converted once, for ORB and thumbnail
             features = extract_features(
-                image_bgr, self._camera, self._config.orb, self._config.ground.projection
+                gray, self._camera, self._config.orb, self._config.ground.projection
             )
         except ValueError as error:
             raise FrameError(str(error)) from error
-        counts, gray = signal.observe(image_bgr)
-        small = thumbnail(image_bgr) if self._config.checks.enabled else None
-        return Observation(features, counts, gray, perf_counter() - start, self._key, small)
+        counts, gray_png = signal.observe(image_bgr)
+        small = thumbnail(gray) if self._config.checks.enabled else None
+        return Observation(features, counts, gray_png, perf_counter() - start, self._key, small)
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
         """``image_bgr``'s observation, or ``image_bgr`` itself when it is one made with this

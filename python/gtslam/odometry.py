@@ -130,12 +130,14 @@ class Odometry:
         prediction = self._prediction(session, frame)
         skip = frame - verified > 1
         fit = self._registrar.register(
-            state.view(verified), state.view(frame), times, prediction, skip
+            state.view(verified), state.view(frame), times, prediction, skip, loose=True
         )
         if fit.usable:
             return self._join(state, session, verified, frame, fit)
         if session.pending >= 0:
-            retry = self._registrar.register(state.view(session.pending), state.view(frame), times)
+            retry = self._registrar.register(
+                state.view(session.pending), state.view(frame), times, loose=True
+            )
             if retry.usable:
                 return self._join(state, session, session.pending, frame, retry)
         self._start_fragment(state, session, frame)

@@ -98,20 +98,21 @@ class Registrar:
         times: StageTimes,
         motion: MotionPrior | None = None,
         skip: bool = False,
+        loose: bool = False,
     ) -> Registration:
         """Match ``query`` to ``train``, estimate ``query_from_train`` and judge the fit: too
         few matches (``"few-matches"``), a degenerate fit or covariance
         (``"estimation-failed"``), then, with the checks on, ``"support"``, ``"ambiguous"``,
         ``"motion"`` (only with a ``motion`` prior) and ``"photometric"`` (at
         ``checks.strict_min_ncc`` for a ``skip``: an odometry step over an unverified frame).
-        When the ratio test leaves too few matches or too little support, the frames are
-        matched again at ``checks.loose_ratio``, and a fit from those matches must agree
-        photometrically as an ambiguous fit must. Matching and estimation time go to
-        ``times``, the checks' to ``times.estimate_s``."""
+        With ``loose`` (odometry), when the ratio test leaves too few matches or too little
+        support, the frames are matched again at ``checks.loose_ratio``, and a fit from those
+        matches must agree photometrically as an ambiguous fit must. Matching and estimation
+        time go to ``times``, the checks' to ``times.estimate_s``."""
         config = self._config
         checks = config.checks
         verdict = self._register(query, train, times, config.matcher.ratio, motion, skip, False)
-        loose = checks.enabled and checks.loose_ratio > config.matcher.ratio
+        loose = loose and checks.enabled and checks.loose_ratio > config.matcher.ratio
         if verdict.usable or not loose or verdict.reason not in ("few-matches", "support"):
             return verdict
         second = self._register(query, train, times, checks.loose_ratio, motion, skip, True)
@@ -209,14 +210,23 @@ class Registrar:
         """The first check ``estimate`` fails (``"accepted"`` if none) and its NCC;
         ``contested``: a better-supported motion was rejected before it. A fit whose runner-up
         has more than ``max_runner_up_ratio`` of its inliers is ambiguous unless the images
-        agree at ``strict_min_ncc``: geometry cannot choose between the two, the pixels can."""
+        agree at ``strict_min_ncc``: geometry cannot choose between the two, the pixels can. A
+        *clear* fit (no distinct runner-up, ``clear_inlier_fraction`` of the matches explained,
+        neither a skip nor contested) needs no photometric check."""
         checks = self._config.checks
         inliers = estimate.inliers
         if inliers < checks.min_inliers or inliers < checks.min_inlier_fraction * matches:
             return "support", math.nan
         if motion is not None and motion.distance(estimate.pose) > checks.max_motion_mahalanobis:
             return "motion", math.nan
+        clear = (
+            estimate.runner_up_inliers == 0
+            and inliers >= checks.clear_inlier_fraction * matches
+            and not (skip or contested)
+        )
         ncc = math.nan
+        if clear:  # no rival motion and (nearly) every match explained: no pixels needed
+            return "accepted", ncc
         if query.thumbnail is not None and train.thumbnail is not None:
             ncc = photometric_agreement(
                 query.thumbnail,
