@@ -207,7 +207,7 @@ def plot(
         )
     right.axvline(threshold, color="k", ls="--", lw=1, label=f"threshold {threshold:.2f}")
     shading = ", shading removed" if column == "ncc_detail" else ""
-    right.set(xlabel=f"zero-mean NCC of the thumbnails at the fit{shading}", ylabel="fits")
+    right.set(xlabel=f"zero-mean NCC at the fit{shading}", ylabel="fits")
     right.legend(fontsize=7, loc="upper left")
     figure.tight_layout()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -132,6 +132,47 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         ]
 
 
+def test_odometry_steps_are_counted_against_the_truth(report: Path, tiny_dataset: Dataset) -> None:
+    """metrics.json's odometry steps, recomputed from each run's frames.csv with GTSAM's
+    Pose2.between as the reference; the report shows them."""
+    import gtsam
+
+    document = json.loads((report / paths.METRICS_JSON).read_text())
+    truth = _truth(tiny_dataset)
+    for method in METHODS:
+        frames = read_columns(report / method / "frames.csv")
+        accepted = wrong = right = 0
+        worst_m = worst_deg = 0.0
+        for row in range(len(frames["frame"])):
+            source = int(frames["step_from"][row])
+            if source < 0:
+                continue
+            poses = truth[int(frames["session"][row])]
+            index = int(frames["frame"][row])
+            true = gtsam.Pose2(*poses[source]).between(gtsam.Pose2(*poses[index]))
+            step = gtsam.Pose2(*(frames[k][row] for k in ("step_x", "step_y", "step_theta")))
+            error = true.between(step)
+            off = math.hypot(error.x(), error.y()) > 0.01 or abs(math.degrees(error.theta())) > 1
+            worst_m = max(worst_m, math.hypot(error.x(), error.y()))
+            worst_deg = max(worst_deg, abs(math.degrees(error.theta())))
+            accepted += 1
+            wrong += off
+            right += (not off) and source == index - 1
+        steps = sum(len(session) - 1 for session in tiny_dataset.sessions)
+        got = document["odometry_steps"][method]
+        assert (got["steps"], got["accepted"], got["wrong"]) == (steps, accepted, wrong)
+        assert got["true_accepted"] == right
+        assert got["true_accepted_fraction"] == pytest.approx(right / steps)
+        # no gross step: tiny's coarse images leave one step 1.05 deg off (13 inliers), none
+        # is off by centimetres or degrees as an aliased fit would be
+        assert worst_m < 0.01
+        assert worst_deg < 2.0
+    assert (
+        "| successive steps | accepted steps | wrong accepted |"
+        in (report / paths.REPORT_MD).read_text()
+    )
+
+
 def test_labelled_loops_and_confusion(report: Path, tiny_dataset: Dataset) -> None:
     summary = json.loads((report / paths.LOOPS_JSON).read_text())
     area = Polygon(tiny_dataset.camera.footprint()).area
