@@ -256,8 +256,9 @@ def test_original_many_keeps_finished_sessions(
 def test_small_preset_accuracy(method: str, profile: str, small_dataset: Dataset) -> None:
     """On the small preset (1266x711, 3 x 40 frames) loop closures make the map accurate.
 
-    Measured (seed 0): default profile 1.5 mm position RMSE for both methods (odometry alone
-    37 mm; 1.0 mm before finished sessions were frozen); paper profile 69 mm (its sigma = 1 m
+    Measured (seed 0): default profile 1.0-1.5 mm position RMSE for both methods (odometry
+    alone 37 mm before the fit checks, 1.5 mm over 96.7 % of the frames since); paper profile
+    69 mm (its sigma = 1 m
     estimator from the identity is coarser; odometry alone 126 mm). The bounds leave 2-3x
     room for platform differences."""
     config = Config.for_profile(profile, method)
