@@ -189,17 +189,24 @@ def test_session_without_prior_floats_until_loops_place_it(
     assert any(loop.reason == "link" for loop in slam.loop_closures())
 
 
+def _three_frames_and_a_blank(config: Config, dataset: Dataset) -> tuple[Slam, np.ndarray]:
+    """A map of the first three frames of tiny's first session and a blank image after them
+    (no features: odometry cannot register it); returns the map and the blank image."""
+    blank = np.zeros_like(dataset.sessions[0][0].image())
+    slam = Slam(config, dataset.camera)
+    slam.new_session()
+    for frame in dataset.sessions[0][:3]:
+        slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
+    slam.insert_frame(blank)
+    return slam, blank
+
+
 def test_paper_profile_falls_back_and_skips_the_boundary(tiny_dataset: Dataset) -> None:
     """The paper profile: a blank image has no features, so odometry falls back to the
     previous transform with the fallback covariance; across a session boundary the factor is
     skipped."""
-    blank = np.zeros_like(tiny_dataset.sessions[0][0].image())
+    slam, blank = _three_frames_and_a_blank(Config.paper("odometry"), tiny_dataset)
     session = tiny_dataset.sessions[0]
-    slam = Slam(Config.paper("odometry"), tiny_dataset.camera)
-    slam.new_session()
-    for frame in session[:3]:
-        slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
-    slam.insert_frame(blank)
     slam.new_session()
     slam.insert_frame(blank, prior=session[5].pose)
     slam.insert_frame(blank)
@@ -218,13 +225,8 @@ def test_a_bad_image_costs_one_frame_and_invents_no_motion(tiny_dataset: Dataset
     """Default profile: a blank image cannot be verified, so it starts a fragment of its own
     (no pose, no factor with a made-up motion); the next frame is tried against the last
     verified frame and joins the map there."""
-    blank = np.zeros_like(tiny_dataset.sessions[0][0].image())
+    slam, _ = _three_frames_and_a_blank(Config.default("odometry"), tiny_dataset)
     session = tiny_dataset.sessions[0]
-    slam = Slam(Config.default("odometry"), tiny_dataset.camera)
-    slam.new_session()
-    for frame in session[:3]:
-        slam.insert_frame(frame.image(), frame.pose if frame.index == 0 else None)
-    slam.insert_frame(blank)
     slam.insert_frame(session[3].image())
     records = slam.frames()
     assert [r.odometry for r in records] == ["first", "ok", "ok", "fragment", "ok"]

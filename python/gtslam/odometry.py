@@ -21,6 +21,7 @@ import gtsam
 import numpy as np
 
 from gtslam.config import Config
+from gtslam.graph import PoseGraph
 from gtslam.mapstate import MapState, SessionTrack
 from gtslam.records import MAP_GRAPH, OdometryStatus, Reason, StageTimes
 from gtslam.registration import MotionPrior, Registrar, Registration
@@ -95,13 +96,17 @@ class Odometry:
         step, guess = self._paper(state, session, frame, times)
         graph = state.graph
         if world_from_prior is not None:
-            sigma = math.sqrt(self._config.session.prior_variance)
-            graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
+            self._prior(graph, frame, world_from_prior)
             guess = world_from_prior
         elif step.status in ("first", "boundary-skipped"):
             graph.add_prior(frame, guess, self._config.session.weak_prior_sigmas)
         graph.insert(frame, guess)
         return step
+
+    def _prior(self, graph: PoseGraph, frame: int, pose: gtsam.Pose2) -> None:
+        """A prior on ``frame`` at ``pose`` with variance ``session.prior_variance``."""
+        sigma = math.sqrt(self._config.session.prior_variance)
+        graph.add_prior(frame, pose, (sigma, sigma, sigma))
 
     # --- the default profile ----------------------------------------------------------------
 
@@ -122,8 +127,7 @@ class Odometry:
             # At its prior, or the first frame of an empty map: the map's origin.
             origin = gtsam.Pose2() if world_from_prior is None else world_from_prior
             state.add_to_part(frame, MAP_GRAPH)
-            sigma = math.sqrt(self._config.session.prior_variance)
-            state.graph.add_prior(frame, origin, (sigma, sigma, sigma))
+            self._prior(state.graph, frame, origin)
             state.graph.insert(frame, origin)
             return Step("first")
         verified = session.verified
@@ -176,8 +180,7 @@ class Odometry:
         """Start a floating fragment of ``session`` at ``frame`` (its origin)."""
         fragment = state.new_fragment(session.session_id, frame)
         state.add_to_part(frame, fragment.fragment_id)
-        sigma = math.sqrt(self._config.session.prior_variance)
-        fragment.graph.add_prior(frame, gtsam.Pose2(), (sigma, sigma, sigma))
+        self._prior(fragment.graph, frame, gtsam.Pose2())
         fragment.graph.insert(frame, gtsam.Pose2())
         session.fragments += 1
 
@@ -189,8 +192,7 @@ class Odometry:
             fragment_from_frame = state.graph_of(frame).pose(frame)
             state.merge(part, MAP_GRAPH, world_from_prior.compose(fragment_from_frame.inverse()))
             state.dissolve(part, MAP_GRAPH)
-        sigma = math.sqrt(self._config.session.prior_variance)
-        state.graph.add_prior(frame, world_from_prior, (sigma, sigma, sigma))
+        self._prior(state.graph, frame, world_from_prior)
 
     # --- the paper profile ------------------------------------------------------------------
 
