@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from gtslam import Config, Dataset, Slam
 from gtslam.fragments import Link, agreeing_links, part_from_part
-from gtslam.se2 import as_array, between
+from gtslam.se2 import as_array, between, inverse
 from gtslam.synthetic import PRESETS, Scene
 
 
@@ -28,6 +28,14 @@ def test_part_from_part_matches_gtsam(rng: np.random.Generator) -> None:
         )
         got = part_from_part(link, a_from_frame, b_from_candidate)
         np.testing.assert_allclose(got, as_array(expected), atol=1e-12)
+
+
+def test_inverse_matches_gtsam(rng: np.random.Generator) -> None:
+    for _ in range(50):
+        pose = _pose(rng)
+        np.testing.assert_allclose(
+            inverse(pose), as_array(gtsam.Pose2(*pose).inverse()), atol=1e-12
+        )
 
 
 def test_agreeing_links_finds_the_largest_consistent_set(rng: np.random.Generator) -> None:

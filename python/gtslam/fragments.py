@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.graph import PoseGraph
-from gtslam.se2 import between, compose
+from gtslam.se2 import between, compose, inverse
 
 __all__ = ["Fragment", "Link", "agreeing_links", "part_from_part"]
 
@@ -46,8 +46,7 @@ def part_from_part(
     """Where the candidate's part lies in the frame's part, by one link: ``part_from_other =
     part_from_frame ∘ frame_from_candidate ∘ candidate_from_other``."""
     part_from_candidate = compose(part_from_frame, np.asarray(link.pose, dtype=np.float64))
-    other_from_part = between(other_from_candidate, np.zeros(3))
-    return compose(part_from_candidate, other_from_part)
+    return compose(part_from_candidate, inverse(other_from_candidate))
 
 
 def agreeing_links(

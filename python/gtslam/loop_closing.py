@@ -21,7 +21,7 @@ from gtslam.mapstate import MapState
 from gtslam.place import BowVector
 from gtslam.records import MAP_GRAPH, LoopRecord, Reason, StageTimes
 from gtslam.registration import Registrar
-from gtslam.se2 import as_array, between, pose2, transform_points
+from gtslam.se2 import as_array, inverse, pose2, transform_points
 
 __all__ = ["LoopCloser", "covariance_gate"]
 
@@ -162,7 +162,7 @@ class LoopCloser:
                 as_array(state.graph_of(link.candidate).pose(link.candidate)),
             )
             links.append(link)
-            transforms.append(a_from_b if ends[0] == part_a else _inverse(a_from_b))
+            transforms.append(a_from_b if ends[0] == part_a else inverse(a_from_b))
         agreeing = agreeing_links(
             transforms, checks.attach_tolerance_m, checks.attach_tolerance_rad
         )
@@ -171,7 +171,7 @@ class LoopCloser:
         target, source = sorted((part_a, part_b))  # the map (-1) first, then the oldest fragment
         target_from_source = transforms[agreeing[0]]
         if target != part_a:
-            target_from_source = _inverse(target_from_source)
+            target_from_source = inverse(target_from_source)
         # A frozen frame's anchor would hold a frame to a pose that was just guessed.
         anchors = [state.part[links[index].candidate] != source for index in agreeing]
         state.merge(source, target, pose2(target_from_source))
@@ -201,7 +201,3 @@ class LoopCloser:
         ]
         return overlap_area(polygons[0], polygons[1]) > 0.0
 
-
-def _inverse(a_from_b: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``b_from_a``."""
-    return between(a_from_b, np.zeros(3))

@@ -21,6 +21,7 @@ __all__ = [
     "as_array",
     "between",
     "compose",
+    "inverse",
     "pose2",
     "to_matrix4",
     "transform_points",
@@ -69,6 +70,11 @@ def between(world_from_a: ArrayLike, world_from_b: ArrayLike) -> NDArray[np.floa
     c, s = math.cos(a[2]), math.sin(a[2])
     dtheta = wrap_angle(b[2] - a[2])
     return np.array([c * dx + s * dy, -s * dx + c * dy, dtheta])
+
+
+def inverse(a_from_b: ArrayLike) -> NDArray[np.float64]:
+    """``b_from_a``: the pose of frame a in frame b, theta wrapped to (-pi, pi]."""
+    return between(a_from_b, np.zeros(3))
 
 
 def transform_points(a_from_b: ArrayLike, points_in_b: ArrayLike) -> NDArray[np.float64]:
