@@ -113,6 +113,14 @@ def _choice(where: str, value: object, choices: tuple[Any, ...]) -> None:
         raise _fail(where, f"must be one of {', '.join(map(str, choices))}", value)
 
 
+def _sigmas(where: str, value: object) -> None:
+    """``value`` must be three positive numbers (x [m], y [m], theta [rad])."""
+    if not isinstance(value, tuple) or len(value) != 3:
+        raise _fail(where, "must be three numbers", value)
+    for sigma in value:
+        _number(where, sigma, 0.0)
+
+
 def _flag(where: str, value: object) -> None:
     if not isinstance(value, bool):
         raise _fail(where, "must be true or false", value)
@@ -295,11 +303,7 @@ class SessionConfig:
 
     def __post_init__(self) -> None:
         _number("session.prior_variance", self.prior_variance, 0.0)
-        sigmas = self.weak_prior_sigmas
-        if not isinstance(sigmas, tuple) or len(sigmas) != 3:
-            raise _fail("session.weak_prior_sigmas", "must be three numbers", sigmas)
-        for sigma in sigmas:
-            _number("session.weak_prior_sigmas", sigma, 0.0)
+        _sigmas("session.weak_prior_sigmas", self.weak_prior_sigmas)
         _number("session.odometry_fallback_variance", self.odometry_fallback_variance, 0.0)
         _flag("session.cross_session_odometry", self.cross_session_odometry)
         if self.live_sessions is not None:
@@ -377,11 +381,7 @@ class ChecksConfig:
         _number("checks.ncc_detail_px", self.ncc_detail_px, 0.0, strict=False)
         for name in ("min_ncc", "ambiguous_min_ncc", "strict_min_ncc"):
             _number(f"checks.{name}", getattr(self, name), -1.0, strict=False)
-        sigmas = self.motion_sigmas
-        if not isinstance(sigmas, tuple) or len(sigmas) != 3:
-            raise _fail("checks.motion_sigmas", "must be three numbers", sigmas)
-        for sigma in sigmas:
-            _number("checks.motion_sigmas", sigma, 0.0)
+        _sigmas("checks.motion_sigmas", self.motion_sigmas)
         _number("checks.max_motion_mahalanobis", self.max_motion_mahalanobis, 0.0)
         _integer("checks.hypotheses", self.hypotheses, 1, 100, _PER_FRAME)
         _number("checks.clear_inlier_fraction", self.clear_inlier_fraction, 0.0, strict=False)

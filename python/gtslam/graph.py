@@ -16,7 +16,6 @@ operation tagged with its graph's number.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import gtsam
@@ -24,7 +23,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import BackendConfig, Kernel
-from gtslam.records import MAP_GRAPH, GraphOp
+from gtslam.records import MAP_GRAPH, GraphOp, OpKind
 from gtslam.se2 import pose2
 
 __all__ = ["PoseGraph", "anchor", "covariance_model", "pose2"]
@@ -147,7 +146,7 @@ class PoseGraph:
         noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=np.float64))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
-            self._record(GraphOp("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
+            self._record(self._op("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
 
     def add_between(
         self,
@@ -167,23 +166,14 @@ class PoseGraph:
         self._loop_pending |= loop
         self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(a_from_b), noise))
         if self._log is not None or self._graph_id != MAP_GRAPH:
-            measurement = _triple(a_from_b)
             flat = _flat(cov, 9)
-            op = GraphOp(
-                "between",
-                int(key_a),
-                int(key_b),
-                measurement,
-                flat,
-                kernel,
-                kernel_c,
-                loop,
-                self._graph_id,
+            op = self._op(
+                "between", int(key_a), int(key_b), _triple(a_from_b), flat, kernel, kernel_c, loop
             )
             if self._graph_id != MAP_GRAPH:
                 self.betweens.append(op)
             if self._log is not None:
-                self._log.append(op)
+                self._record(op)
 
     def add_anchor(
         self,
@@ -202,7 +192,7 @@ class PoseGraph:
         if self._log is not None:
             flat = _flat(cov, 9)
             self._record(
-                GraphOp("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
+                self._op("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
             )
 
     def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
@@ -211,12 +201,12 @@ class PoseGraph:
             raise ValueError(f"key {key} already has an estimate")
         self._pending_values.insert(key, pose2(guess))
         if self._log is not None:
-            self._record(GraphOp("guess", int(key), -1, _triple(guess)))
+            self._record(self._op("guess", int(key), -1, _triple(guess)))
 
     def optimize(self) -> None:
         """Hand the queued factors and guesses to the back end and update the estimates."""
         if self._log is not None:
-            self._record(GraphOp("update"))
+            self._record(self._op("update"))
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
         self._graph.push_back(self._pending)
@@ -307,9 +297,25 @@ class PoseGraph:
         self._log.clear()
         return ops
 
+    def _op(
+        self,
+        kind: OpKind,
+        key_a: int = -1,
+        key_b: int = -1,
+        measurement: tuple[float, ...] = (),
+        covariance: tuple[float, ...] = (),
+        kernel: Kernel = "none",
+        kernel_c: float = 1.0,
+        loop: bool = False,
+    ) -> GraphOp:
+        """An operation on this graph (tagged with its number)."""
+        return GraphOp(
+            kind, key_a, key_b, measurement, covariance, kernel, kernel_c, loop, self._graph_id
+        )
+
     def _record(self, op: GraphOp) -> None:
         assert self._log is not None
-        self._log.append(replace(op, graph=self._graph_id) if self._graph_id != MAP_GRAPH else op)
+        self._log.append(op)
 
     @property
     def factor_count(self) -> int:

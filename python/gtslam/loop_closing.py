@@ -200,4 +200,3 @@ class LoopCloser:
             for key in (frame, candidate)
         ]
         return overlap_area(polygons[0], polygons[1]) > 0.0
-

@@ -82,12 +82,25 @@ class MapState:
         graph = PoseGraph(backend, log=False if shared is None else shared)
         return cls(graph, places, tracker, backend, shared)
 
+    def _new_graph(self, graph_id: int = MAP_GRAPH) -> PoseGraph:
+        """A graph of this map, logging into the map's log (if kept)."""
+        return PoseGraph(self.backend, log=False if self.log is None else self.log, graph=graph_id)
+
+    def drain(self) -> list[GraphOp]:
+        """The operations of every graph logged since the last call (empty when not kept)."""
+        return self.graph.drain()
+
+    def _prune_links(self) -> None:
+        """Keep the links between two parts only (a link inside one part has served)."""
+        self.links = [
+            link for link in self.links if self.part[link.frame] != self.part[link.candidate]
+        ]
+
     # --- parts ------------------------------------------------------------------------------
 
     def graph_of(self, frame: int) -> PoseGraph:
         """The graph that holds ``frame``."""
-        part = self.part[frame]
-        return self.graph if part == MAP_GRAPH else self.fragments[part].graph
+        return self.graph_by_id(self.part[frame])
 
     def graph_by_id(self, part: int) -> PoseGraph:
         """The map's graph (:data:`MAP_GRAPH`) or a floating fragment's."""
@@ -105,9 +118,7 @@ class MapState:
         """Start a floating fragment of ``session`` whose first frame will be ``first``."""
         fragment_id = self.next_fragment
         self.next_fragment += 1
-        graph = PoseGraph(
-            self.backend, log=False if self.log is None else self.log, graph=fragment_id
-        )
+        graph = self._new_graph(fragment_id)
         fragment = self.fragments[fragment_id] = Fragment(fragment_id, session, graph)
         if self.log is not None:
             self.log.append(GraphOp("fragment", fragment_id, first))
@@ -130,9 +141,7 @@ class MapState:
             self.part[frame] = target
         if target != MAP_GRAPH:
             self.fragments[target].frames.extend(fragment.frames)
-        self.links = [
-            link for link in self.links if self.part[link.frame] != self.part[link.candidate]
-        ]
+        self._prune_links()
         if self.log is not None:
             self.log.append(GraphOp("attach", source, target))
 
@@ -162,12 +171,12 @@ class MapState:
 
     # --- sessions ---------------------------------------------------------------------------
 
-    def start_session(self, session_id: int, config: Config, log: bool) -> dict[int, BowVector]:
+    def start_session(self, session_id: int, config: Config) -> dict[int, BowVector]:
         """Finish the current session and make ``session_id`` current; returns the
         bag-of-words vectors of the finished session's frames when a vocabulary trained now
         added them to the index (they had none at insertion). A method with a fresh map per
-        session starts a new graph (logged with ``log``) and index, and drops the finished
-        session's floating fragments."""
+        session starts a new graph and index, and drops the finished session's floating
+        fragments."""
         finished = self.current
         vectors: dict[int, BowVector] = {}
         if finished is not None and finished.frames:
@@ -176,8 +185,7 @@ class MapState:
             vectors = self.places.train(every_frame, self.features, not fresh_maps)
             if fresh_maps:
                 self.finished[finished.session_id] = self.session_poses(finished)
-                shared = self.log if log else None
-                self.graph = PoseGraph(config.backend, log=False if shared is None else shared)
+                self.graph = self._new_graph()
                 self.places.reset()
                 for fragment in self.fragments.values():
                     for frame in fragment.frames:
@@ -206,11 +214,9 @@ class MapState:
                 continue
             if self.current is not None:
                 snapshots[self.current.session_id] = self.poses()[self.current.session_id]
-            self.start_session(item, config, log=True)
+            self.start_session(item, config)
         if self.current is not None:
             snapshots[self.current.session_id] = self.poses()[self.current.session_id]
-        if self.log is not None:
-            self.log.clear()
         return snapshots
 
     def restore_frame(self, stored: StoredFrame) -> None:
@@ -244,11 +250,8 @@ class MapState:
             for loop in stored.loops
             if loop.reason == "link" and loop.pose is not None and loop.cov is not None
         )
-        self.links = [
-            link for link in self.links if self.part[link.frame] != self.part[link.candidate]
-        ]
-        if self.log is not None:
-            self.log.clear()
+        self._prune_links()
+        self.drain()  # replayed, not new
 
     def stored_frame(
         self,
@@ -264,9 +267,7 @@ class MapState:
         track = self.current
         pose = as_array(self.graph.pose(record.frame)) if self.located(record.frame) else None
         last = track.last_transform
-        ops = [] if self.log is None else list(self.log)
-        if self.log is not None:
-            self.log.clear()
+        ops = self.drain()
         return StoredFrame(
             record,
             observation.features,
@@ -290,12 +291,11 @@ class MapState:
 
     def session_poses(self, session: SessionTrack) -> NDArray[np.float64]:
         """``(N, 3)`` x, y, theta of the session's frames; NaN rows for frames not on the map."""
-        located = [frame for frame in session.frames if self.located(frame)]
-        out = np.full((len(session.frames), 3), np.nan)
-        if len(located) == len(session.frames):
-            return self.graph.poses(session.frames)
         rows = [row for row, frame in enumerate(session.frames) if self.located(frame)]
-        out[rows] = self.graph.poses(located)
+        if len(rows) == len(session.frames):
+            return self.graph.poses(session.frames)
+        out = np.full((len(session.frames), 3), np.nan)
+        out[rows] = self.graph.poses([session.frames[row] for row in rows])
         return out
 
     def poses(self) -> dict[int, NDArray[np.float64]]:

@@ -121,8 +121,7 @@ class Odometry:
         if not session.frames:
             session.verified, session.pending, session.has_step = frame, -1, False
             if world_from_prior is None and not state.graph.empty:
-                self._start_fragment(state, session, frame)
-                session.fragments = 0  # the session's first part
+                self._start_fragment(state, session, frame)  # the session's first part: 0
                 return Step("first")
             # At its prior, or the first frame of an empty map: the map's origin.
             origin = gtsam.Pose2() if world_from_prior is None else world_from_prior
@@ -144,6 +143,7 @@ class Odometry:
             )
             if retry.usable:
                 return self._join(state, session, session.pending, frame, retry)
+        session.fragments += 1
         self._start_fragment(state, session, frame)
         session.pending = frame
         return Step.of("fragment", fit, fragment=session.fragments)
@@ -182,7 +182,6 @@ class Odometry:
         state.add_to_part(frame, fragment.fragment_id)
         self._prior(fragment.graph, frame, gtsam.Pose2())
         fragment.graph.insert(frame, gtsam.Pose2())
-        session.fragments += 1
 
     def _anchor(self, state: MapState, frame: int, world_from_prior: gtsam.Pose2) -> None:
         """Add the prior of a frame joined by odometry; a frame of a floating fragment takes

@@ -251,7 +251,7 @@ class Slam:
             raise ValueError(f"session {session_id} already exists")
         self._writable()
         had_vocabulary = state.places.vocabulary is not None
-        vectors = self._state.start_session(session_id, self._config, self._sink is not None)
+        vectors = self._state.start_session(session_id, self._config)
         if self._sink is not None:
             trained = None if had_vocabulary else state.places.vocabulary
             self._sink.add_session(session_id, trained, vectors)

@@ -60,12 +60,13 @@ def metrics(runs: Sequence[RunData], truth: Poses) -> dict[str, Any]:
         pooled = rmse(run.snapshots, truth)
         document["position_rmse_m"][run.name] = pooled["position_rmse_m"]
         document["orientation_rmse_deg"][run.name] = pooled["orientation_rmse_deg"]
-        document["located"][run.name] = rmse(run.final, truth)["located"]
         document["per_session"][run.name] = {
             str(s): rmse({s: run.snapshots.get(s, np.empty((0, 3)))}, {s: truth[s]})
             for s in sorted(truth)
         }
-        document["final_graph"][run.name] = rmse(run.final, truth)
+        final = rmse(run.final, truth)
+        document["final_graph"][run.name] = final
+        document["located"][run.name] = final["located"]
         document["odometry_steps"][run.name] = odometry_steps(run, truth)
     return document
 
