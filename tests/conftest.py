@@ -56,3 +56,14 @@ def small_dataset(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
     return generate_dataset(
         tmp_path_factory.mktemp("small") / "data", "small", seed=0, progress=False
     )
+
+
+@pytest.fixture(scope="session")
+def small_aliased_dataset(tmp_path_factory: pytest.TempPathFactory) -> Dataset:
+    """The small-aliased synthetic preset (seed 0: a floor that repeats), rendered once per
+    test session (about 25 s)."""
+    from gtslam.synthetic import generate_dataset
+
+    return generate_dataset(
+        tmp_path_factory.mktemp("small-aliased") / "data", "small-aliased", seed=0, progress=False
+    )

@@ -60,6 +60,7 @@ from gtslam.methods import METHODS as _METHODS
 from gtslam.methods import Method
 
 __all__ = [
+    "PRIOR_MODES",
     "PROFILES",
     "BackendConfig",
     "ChecksConfig",
@@ -68,6 +69,7 @@ __all__ = [
     "GroundConfig",
     "LoopConfig",
     "MatcherConfig",
+    "PriorMode",
     "SessionConfig",
     "TextureConfig",
     "VocabularyConfig",
@@ -78,6 +80,11 @@ Profile = Literal["paper", "default"]
 #: The profile names.
 PROFILES: tuple[str, ...] = get_args(Profile)
 Kernel = Literal["none", "huber", "cauchy", "geman_mcclure"]
+#: Which sessions get a prior (docs/method.md §7.1): ``"every"`` session's first frame its
+#: ground truth (the paper's protocol), only the ``"first"`` session's, ``"none"``; ``"auto"``
+#: is ``"every"`` for sources with ground truth and ``"first"`` otherwise.
+PriorMode = Literal["auto", "every", "first", "none"]
+PRIOR_MODES: tuple[str, ...] = get_args(PriorMode)
 
 
 def _fail(where: str, message: str, value: object) -> ConfigError:
@@ -239,6 +246,14 @@ class BackendConfig:
     the map), and ``isam2_extra_updates`` empty updates after each update that adds loops.
     LM: iteration cap, relative and absolute error tolerances and initial lambda (GTSAM's
     defaults in the paper profile).
+
+    Healing (docs/method.md §10.3): with ``heal`` on, a loop factor whose Mahalanobis distance
+    at the estimate just after it was added exceeds ``heal_max_mahalanobis`` contradicts the
+    map; after ``heal_after`` contradicting loops (one: a loop contradicts rarely, measured
+    in docs/method.md §10.3) the whole graph is solved again with
+    graduated non-convexity (truncated least squares, the same bound on each factor; priors
+    are known inliers) and every factor it rejects stays in the graph with its standard
+    deviations multiplied by ``heal_demotion`` (so no part of the map comes loose).
     """
 
     solver: Literal["isam2", "batch"] = "isam2"
@@ -250,9 +265,17 @@ class BackendConfig:
     lm_relative_error_tol: float = 1e-5
     lm_absolute_error_tol: float = 1e-5
     lm_lambda_initial: float = 1e-5
+    heal: bool = True
+    heal_max_mahalanobis: float = 10.0
+    heal_after: int = 1
+    heal_demotion: float = 1000.0
 
     def __post_init__(self) -> None:
         _choice("backend.solver", self.solver, ("isam2", "batch"))
+        _flag("backend.heal", self.heal)
+        _number("backend.heal_max_mahalanobis", self.heal_max_mahalanobis, 0.0)
+        _integer("backend.heal_after", self.heal_after, 1, 1000)
+        _number("backend.heal_demotion", self.heal_demotion, 1.0, strict=False)
         _number("backend.isam2_relinearize_threshold", self.isam2_relinearize_threshold, 0.0)
         _integer(
             "backend.isam2_relinearize_skip",
@@ -292,6 +315,8 @@ class SessionConfig:
     closed to a session while it was live stay in the graph after it freezes, so it can still
     move a little with the session they link it to; the anchors of later loops to it take its
     estimate at that time as fixed (an approximation only in this hand-over).
+    ``priors``: which sessions' first frames the session driver gives a prior
+    (:data:`PriorMode`; a run records the mode it used).
     """
 
     prior_variance: float = 1e-5
@@ -300,8 +325,10 @@ class SessionConfig:
     cross_session_odometry: bool = False
     live_sessions: int | None = 1
     live_frames: int | None = 250
+    priors: PriorMode = "auto"
 
     def __post_init__(self) -> None:
+        _choice("session.priors", self.priors, PRIOR_MODES)
         _number("session.prior_variance", self.prior_variance, 0.0)
         _sigmas("session.weak_prior_sigmas", self.weak_prior_sigmas)
         _number("session.odometry_fallback_variance", self.odometry_fallback_variance, 0.0)
@@ -478,6 +505,7 @@ class Config:
                 isam2_relinearize_threshold=0.1,
                 isam2_relinearize_skip=10,
                 isam2_partial_relinearization_check=False,
+                heal=False,
             ),
             session=SessionConfig(cross_session_odometry=True, live_sessions=None),
             checks=ChecksConfig(enabled=False),
@@ -562,6 +590,11 @@ class Config:
                 f"{f.name} = {_toml_value(getattr(section, f.name))}" for f in fields(section)
             ]
         return "\n".join(lines) + "\n"
+
+    def with_priors(self, priors: str) -> Self:
+        """A copy with ``session.priors`` replaced."""
+        _choice("session.priors", priors, PRIOR_MODES)
+        return replace(self, session=replace(self.session, priors=priors))  # type: ignore[arg-type]
 
     def with_solver(self, solver: str) -> Self:
         """A copy with ``backend.solver`` replaced."""

@@ -17,8 +17,9 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam.config import PriorMode
 from gtslam.dataset import Session
-from gtslam.errors import MapError
+from gtslam.errors import DatasetError, MapError
 from gtslam.records import FrameInput
 from gtslam.slam import Slam
 
@@ -30,6 +31,8 @@ __all__ = [
     "dataset_sources",
     "drive",
     "first_frame_priors",
+    "prior_policy",
+    "resolve_priors",
 ]
 
 
@@ -93,19 +96,69 @@ PriorPolicy = Callable[[int, SourceFrame], "tuple[float, float, float] | None"]
 
 
 def first_frame_priors(position: int, frame: SourceFrame) -> tuple[float, float, float] | None:
-    """The paper's protocol: the ground truth of each session's first frame, nothing else."""
-    return frame.truth if position == 0 else None
+    """The paper's protocol (``--priors every``): the ground truth of each session's first
+    frame, nothing else.
+
+    Raises
+    ------
+    DatasetError
+        A session's first frame has no ground truth.
+    """
+    if position != 0:
+        return None
+    if frame.truth is None:
+        raise DatasetError(
+            f"--priors every needs the ground-truth pose of each session's first frame, and "
+            f"session {frame.source[0]} has none: use --priors first (or none)"
+        )
+    return frame.truth
+
+
+def resolve_priors(mode: PriorMode, sources: Sequence[SessionSource]) -> PriorMode:
+    """The mode ``"auto"`` stands for with ``sources``: ``"every"`` when each session's first
+    frame has a ground-truth pose, else ``"first"``; any other mode unchanged."""
+    if mode != "auto":
+        return mode
+    return "every" if all(_first_truth_known(source) for source in sources) else "first"
+
+
+def _first_truth_known(source: SessionSource) -> bool:
+    """Whether the first frame of ``source`` (if any) has its ground truth."""
+    frame = next(iter(source.frames()), None)
+    return frame is None or frame.truth is not None
+
+
+def prior_policy(mode: PriorMode, first_session: int | None) -> PriorPolicy:
+    """The priors of ``mode`` (not ``"auto"``, see :func:`resolve_priors`): ``"every"``
+    session's first frame at its ground truth (:func:`first_frame_priors`); with ``"first"``
+    only the first frame of ``first_session`` (the session that starts an empty map; ``None``
+    when the map has frames already), at its ground truth or, without one, at the origin;
+    with ``"none"``, no prior (the map's first frame is its origin)."""
+    if mode == "auto":
+        raise ValueError("resolve the 'auto' prior mode first (resolve_priors)")
+    if mode == "every":
+        return first_frame_priors
+
+    def first_only(position: int, frame: SourceFrame) -> tuple[float, float, float] | None:
+        if mode == "none" or position != 0 or frame.source[0] != first_session:
+            return None
+        return frame.truth if frame.truth is not None else (0.0, 0.0, 0.0)
+
+    return first_only
 
 
 def drive(
     slam: Slam,
     sources: Sequence[SessionSource],
-    priors: PriorPolicy = first_frame_priors,
+    priors: PriorMode | PriorPolicy = "every",
     progress: bool = True,
     label: str = "frames",
     where: object = None,
 ) -> dict[int, NDArray[np.float64]]:
     """Feed ``sources`` to ``slam`` in order and return every session's snapshot.
+
+    ``priors`` is a mode (:func:`prior_policy`; ``"auto"`` as :func:`resolve_priors` says) or
+    a policy of one's own.
 
     A map reopened from a file (named ``where`` in messages) continues: a session it holds
     completely is refused, and its last session, when fed again first, resumes from its first
@@ -132,6 +185,9 @@ def drive(
                 f"{held}; feed sessions it does not hold (the last one, {last}, may be "
                 "continued first)"
             )
+    if isinstance(priors, str):
+        first = sources[0].session if sources and not stored else None
+        priors = prior_policy(resolve_priors(priors, sources), first)
     total = sum(len(s) - stored.get(s.session, 0) for s in sources)
     with tqdm(total=total, desc=label, unit="frame", disable=not progress) as bar:
         for source in sources:

@@ -23,6 +23,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import BackendConfig, Kernel
+from gtslam.healing import (
+    ODOMETRY_COST,
+    gaussian_noise,
+    least_plausible_step,
+    loop_free_run,
+    rejected_factors,
+)
 from gtslam.records import MAP_GRAPH, GraphOp, OpKind
 from gtslam.se2 import pose2
 
@@ -117,15 +124,34 @@ class PoseGraph:
         self._values = gtsam.Values()  # batch: the current solution
         self._isam: gtsam.ISAM2 | None = None
         if backend.solver == "isam2":
-            params = gtsam.ISAM2Params()
-            params.setRelinearizeThreshold(backend.isam2_relinearize_threshold)
-            params.relinearizeSkip = backend.isam2_relinearize_skip
-            params.enablePartialRelinearizationCheck = backend.isam2_partial_relinearization_check
-            params.setFactorization("QR")  # Cholesky throws on the fallback Σ = 50 I (measured)
-            self._isam = gtsam.ISAM2(params)
+            self._isam = gtsam.ISAM2(self._isam_params())
         self._keys: set[int] = set()  # keys handed to the back end
         self._estimate: gtsam.Values | None = gtsam.Values()  # None: recompute (iSAM2)
         self._loop_pending = False
+        # Healing (docs/method.md §10.3): the slots in ``_graph`` of the priors (known
+        # inliers) and of each loop factor by (frame, candidate); the slots the last healing
+        # rejected; loops that contradicted the map since.
+        self._prior_slots: list[int] = []
+        self._loop_slots: dict[tuple[int, int], int] = {}
+        # The odometry factors' slots with their (source, frame), by frame and by source, and
+        # the frames a prior or loop holds (the ends of loop-free runs).
+        self._odometry_ends: dict[int, tuple[int, int]] = {}
+        self._odometry_into: dict[int, int] = {}
+        self._odometry_out_of: dict[int, list[int]] = {}
+        self._held: set[int] = set()
+        self._rejected: set[int] = set()
+        self._contradictions = 0
+        #: How many times the graph was healed.
+        self.heals = 0
+
+    def _isam_params(self) -> gtsam.ISAM2Params:
+        backend = self._config
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(backend.isam2_relinearize_threshold)
+        params.relinearizeSkip = backend.isam2_relinearize_skip
+        params.enablePartialRelinearizationCheck = backend.isam2_partial_relinearization_check
+        params.setFactorization("QR")  # Cholesky throws on the fallback Σ = 50 I (measured)
+        return params
 
     @property
     def solver(self) -> str:
@@ -140,10 +166,17 @@ class PoseGraph:
     def __contains__(self, key: int) -> bool:
         return key in self._keys or (key >= 0 and self._pending_values.exists(key))
 
+    @property
+    def _next_slot(self) -> int:
+        """The slot in the graph of the next factor queued."""
+        return int(self._graph.size() + self._pending.size())
+
     def add_prior(self, key: int, pose: ArrayLike | gtsam.Pose2, sigmas: Sequence[float]) -> None:
         """Queue a prior on ``key`` at ``pose`` with standard deviations (x [m], y [m], theta
         [rad])."""
         noise = gtsam.noiseModel.Diagonal.Sigmas(np.asarray(sigmas, dtype=np.float64))
+        self._prior_slots.append(self._next_slot)
+        self._held.add(int(key))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
             self._record(self._op("prior", int(key), -1, _triple(pose), _flat(sigmas, 3)))
@@ -164,6 +197,14 @@ class PoseGraph:
         marks a loop closure, after which iSAM2 runs its extra updates."""
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending |= loop
+        slot, ends = self._next_slot, (int(key_a), int(key_b))
+        if loop:
+            self._loop_slots[ends] = slot
+            self._held.update(ends)
+        else:
+            self._odometry_ends[slot] = ends
+            self._odometry_into[ends[1]] = slot
+            self._odometry_out_of.setdefault(ends[0], []).append(slot)
         self._pending.add(gtsam.BetweenFactorPose2(key_a, key_b, pose2(a_from_b), noise))
         if self._log is not None or self._graph_id != MAP_GRAPH:
             flat = _flat(cov, 9)
@@ -182,17 +223,22 @@ class PoseGraph:
         cov: ArrayLike,
         kernel: Kernel = "none",
         kernel_c: float = 1.0,
+        candidate: int = -1,
     ) -> None:
-        """Queue a loop closure to a frozen pose as a prior on ``key`` at ``pose`` with full
-        covariance ``cov`` and an optional robust kernel (see :func:`anchor`); iSAM2 runs its
-        extra updates after it as after any loop."""
+        """Queue a loop closure of ``key`` to the frozen pose of frame ``candidate`` as a prior
+        on ``key`` at ``pose`` with full covariance ``cov`` and an optional robust kernel (see
+        :func:`anchor`); iSAM2 runs its extra updates after it as after any loop."""
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending = True
+        self._loop_slots[(int(key), int(candidate))] = self._next_slot
+        self._held.add(int(key))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
             flat = _flat(cov, 9)
             self._record(
-                self._op("anchor", int(key), -1, _triple(pose), flat, kernel, kernel_c, True)
+                self._op(
+                    "anchor", int(key), int(candidate), _triple(pose), flat, kernel, kernel_c, True
+                )
             )
 
     def insert(self, key: int, guess: ArrayLike | gtsam.Pose2) -> None:
@@ -209,9 +255,17 @@ class PoseGraph:
             self._record(self._op("update"))
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
+        first_new = int(self._graph.size())
+        loops = self._loop_pending
         self._graph.push_back(self._pending)
         new_keys = self._pending_values.keys()  # a gtsam KeyVector, not a dict view
         self._keys.update(int(key) for key in new_keys)
+        self._solve()
+        if loops and self._config.heal:
+            self._judge_loops(first_new)
+
+    def _solve(self) -> None:
+        """The back end's update with the queued factors and guesses."""
         if self._isam is not None:
             self._isam.update(self._pending, self._pending_values)
             if self._loop_pending:
@@ -222,18 +276,114 @@ class PoseGraph:
             self._estimate = None
         else:
             self._values.insert(self._pending_values)
-            params = gtsam.LevenbergMarquardtParams()
-            params.setMaxIterations(self._config.lm_max_iterations)
-            params.setRelativeErrorTol(self._config.lm_relative_error_tol)
-            params.setAbsoluteErrorTol(self._config.lm_absolute_error_tol)
-            params.setlambdaInitial(self._config.lm_lambda_initial)
             self._values = gtsam.LevenbergMarquardtOptimizer(
-                self._graph, self._values, params
+                self._solved_graph(), self._values, self._lm_params()
             ).optimize()
             self._estimate = self._values
         self._pending = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
         self._loop_pending = False
+
+    def _lm_params(self) -> gtsam.LevenbergMarquardtParams:
+        params = gtsam.LevenbergMarquardtParams()
+        params.setMaxIterations(self._config.lm_max_iterations)
+        params.setRelativeErrorTol(self._config.lm_relative_error_tol)
+        params.setAbsoluteErrorTol(self._config.lm_absolute_error_tol)
+        params.setlambdaInitial(self._config.lm_lambda_initial)
+        return params
+
+    # --- healing (docs/method.md §10.3) -----------------------------------------------------
+
+    def _solved_graph(self) -> gtsam.NonlinearFactorGraph:
+        """Every factor, those the last healing rejected with their sigmas multiplied by
+        ``heal_demotion``."""
+        if not self._rejected:
+            return self._graph
+        solved = gtsam.NonlinearFactorGraph()
+        demotion = self._config.heal_demotion
+        for slot in range(self._graph.size()):
+            factor = self._factor(slot)
+            if slot in self._rejected:
+                cov = gaussian_noise(factor.noiseModel()).covariance() * demotion**2
+                factor = factor.cloneWithNewNoiseModel(gtsam.noiseModel.Gaussian.Covariance(cov))
+            solved.add(factor)
+        return solved
+
+    def _factor(self, slot: int) -> Any:
+        """The factor in ``slot`` (its own class: GTSAM's bindings downcast)."""
+        return self._graph.at(slot)
+
+    def _mahalanobis(self, slot: int) -> float:
+        """The Mahalanobis distance of factor ``slot`` at the current estimate (its Gaussian
+        part, before any kernel)."""
+        factor = self._factor(slot)
+        values = gtsam.Values()
+        for key in factor.keys():  # noqa: SIM118 (a gtsam KeyVector)
+            values.insert(key, self.pose(int(key)))
+        return float(
+            gaussian_noise(factor.noiseModel()).mahalanobisDistance(factor.unwhitenedError(values))
+        )
+
+    def _judge_loops(self, first_new: int) -> None:
+        """Count the loop factors from slot ``first_new`` on that contradict the estimate just
+        solved; heal once ``heal_after`` have since the last healing."""
+        new_loops = [slot for slot in self._loop_slots.values() if slot >= first_new]
+        bound = self._config.heal_max_mahalanobis
+        self._contradictions += sum(self._mahalanobis(slot) > bound for slot in new_loops)
+        if self._contradictions >= self._config.heal_after:
+            self.heal()
+
+    def heal(self) -> None:
+        """Solve the whole graph again with graduated non-convexity from the current estimate
+        (:func:`gtslam.healing.rejected_factors`); a rejected odometry factor in a run no loop
+        holds gives way to the run's least plausible step; then go on from the solution with
+        the rejected factors demoted (:meth:`_solved_graph`)."""
+        self._contradictions = 0
+        self.heals += 1
+        costs = [1] * int(self._graph.size())
+        for slot in self._odometry_ends:
+            costs[slot] = ODOMETRY_COST
+        rejected, solution = rejected_factors(
+            self._graph,
+            self._all_estimates(),
+            set(self._prior_slots),
+            self._config.heal_max_mahalanobis,
+            costs,
+            self._lm_params(),
+        )
+        for slot in sorted(rejected & self._odometry_ends.keys()):
+            run = loop_free_run(
+                slot, self._odometry_ends, self._odometry_into, self._odometry_out_of, self._held
+            )
+            steps = [self._factor(s).measured() for s in run]
+            gaps = [self._odometry_ends[s][1] - self._odometry_ends[s][0] for s in run]
+            wrongest = least_plausible_step(steps, gaps)
+            if wrongest is not None and run[wrongest] not in rejected:
+                rejected = (rejected - {slot}) | {run[wrongest]}
+        self._rejected = rejected
+        self._values = gtsam.LevenbergMarquardtOptimizer(
+            self._solved_graph(), solution, self._lm_params()
+        ).optimize()
+        self._estimate = self._values
+        if self._isam is not None:
+            self._isam = gtsam.ISAM2(self._isam_params())
+            self._isam.update(self._solved_graph(), self._values)
+            self._estimate = None
+
+    def loop_weight(self, frame: int, candidate: int) -> float | None:
+        """The weight of the loop factor of ``frame`` to ``candidate`` in the graph now: 0 when
+        the last healing rejected it, else its kernel's weight at the current estimate (1
+        without a kernel); ``None`` when the graph has no such factor."""
+        slot = self._loop_slots.get((int(frame), int(candidate)))
+        if slot is None:
+            return None
+        if slot in self._rejected:
+            return 0.0
+        noise: Any = self._factor(slot).noiseModel()
+        if not isinstance(noise, gtsam.noiseModel.Robust):
+            return 1.0
+        kernel: Any = noise.robust()
+        return float(kernel.weight(self._mahalanobis(slot)))
 
     def pose(self, key: int) -> gtsam.Pose2:
         """The current estimate of ``key`` (its queued guess if not optimised yet); with
@@ -268,7 +418,7 @@ class PoseGraph:
             raise KeyError(f"no optimised estimate for key {key}")
         if self._isam is not None:
             return np.asarray(self._isam.marginalCovariance(key), dtype=np.float64)
-        marginals = gtsam.Marginals(self._graph, self._all_estimates())
+        marginals = gtsam.Marginals(self._solved_graph(), self._all_estimates())
         return np.asarray(marginals.marginalCovariance(key), dtype=np.float64)
 
     def apply(self, op: GraphOp) -> None:
@@ -282,7 +432,7 @@ class PoseGraph:
                     op.key_a, op.key_b, op.measurement, cov, op.kernel, op.kernel_c, op.loop
                 )
             else:
-                self.add_anchor(op.key_a, op.measurement, cov, op.kernel, op.kernel_c)
+                self.add_anchor(op.key_a, op.measurement, cov, op.kernel, op.kernel_c, op.key_b)
         elif op.kind == "guess":
             self.insert(op.key_a, op.measurement)
         else:

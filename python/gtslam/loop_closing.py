@@ -140,7 +140,7 @@ class LoopCloser:
         frozen = anchors and state.located(loop.candidate) and self._frozen(state, cand_session)
         if frozen:
             mean, anchor_cov = anchor(graph.pose(loop.candidate), loop.pose, loop.cov)
-            graph.add_anchor(loop.frame, mean, anchor_cov, kernel, kernel_c)
+            graph.add_anchor(loop.frame, mean, anchor_cov, kernel, kernel_c, loop.candidate)
         else:
             graph.add_between(
                 loop.frame, loop.candidate, loop.pose, loop.cov, kernel, kernel_c, loop=True

@@ -298,6 +298,21 @@ class MapState:
         out[rows] = self.graph.poses([session.frames[row] for row in rows])
         return out
 
+    def kld_scores(self) -> dict[int, NDArray[np.float64]]:
+        """Each frame's KLD score per session (see :meth:`gtslam.Slam.kld_scores`)."""
+        return {
+            session_id: np.array([self.records[f].kld for f in session.frames], dtype=np.float64)
+            for session_id, session in self.sessions.items()
+        }
+
+    def loop_weight(self, loop: LoopRecord) -> float | None:
+        """The weight of ``loop``'s factor in its graph now (:meth:`PoseGraph.loop_weight`: 0
+        when healing rejected it, else its kernel's weight); ``None`` without one (a rejected
+        candidate, a link not attached yet, a finished session of ``original-many``)."""
+        if loop.reason != "accepted" or self.part[loop.frame] < MAP_GRAPH:
+            return None
+        return self.graph_of(loop.frame).loop_weight(loop.frame, loop.cand_frame)
+
     def poses(self) -> dict[int, NDArray[np.float64]]:
         """Current estimates per session: ``{session_id: (N, 3) x, y, theta}`` (NaN rows for
         frames not on the map)."""

@@ -1,6 +1,9 @@
 """Trajectory accuracy as the paper scores it (docs/method.md §7.1).
 
-No alignment: every session is anchored to the ground truth by its first-frame prior. Errors
+No alignment: every session is anchored to the ground truth by its first-frame prior (or the
+first session is, and the others are placed on its map). A run with no ground truth at all
+(``--priors none``) is scored after :func:`aligned`: one SE(2) transform of the whole map
+that fits it best to the truth. Errors
 are pooled over the located frames of all sessions: position RMSE [m] over the x-y distances
 and orientation RMSE [deg] over the heading differences wrapped to (-pi, pi]. A frame that is
 not on the map (a NaN estimate: a floating fragment, docs/method.md §10) is not scored, and
@@ -14,7 +17,13 @@ from collections.abc import Mapping
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["located_fraction", "orientation_rmse_deg", "position_rmse_m", "trajectory_errors"]
+__all__ = [
+    "aligned",
+    "located_fraction",
+    "orientation_rmse_deg",
+    "position_rmse_m",
+    "trajectory_errors",
+]
 
 
 def _pooled(
@@ -40,6 +49,28 @@ def _pooled(
         est_rows.append(est)
         gt_rows.append(gt)
     return np.vstack(est_rows), np.vstack(gt_rows)
+
+
+def aligned(
+    estimates: Mapping[int, ArrayLike], truth: Mapping[int, ArrayLike]
+) -> dict[int, NDArray[np.float64]]:
+    """``estimates`` moved by the one SE(2) transform (rotation and translation, no scale)
+    that minimises the squared position errors of the located frames of all sessions against
+    ``truth`` (the 2-D Kabsch solution); unchanged without two located frames."""
+    est, gt = _pooled(estimates, truth)
+    located = np.isfinite(est).all(axis=1)
+    out = {s: np.asarray(estimates[s], dtype=np.float64).reshape(-1, 3).copy() for s in truth}
+    if located.sum() < 2:
+        return out
+    source, target = est[located, :2], gt[located, :2]
+    source_mean, target_mean = source.mean(axis=0), target.mean(axis=0)
+    a, b = (source - source_mean).T, (target - target_mean).T
+    angle = float(np.arctan2((a[0] * b[1] - a[1] * b[0]).sum(), (a * b).sum()))
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    for poses in out.values():
+        poses[:, :2] = (poses[:, :2] - source_mean) @ rotation.T + target_mean
+        poses[:, 2] = np.arctan2(np.sin(poses[:, 2] + angle), np.cos(poses[:, 2] + angle))
+    return out
 
 
 def trajectory_errors(

@@ -2,7 +2,8 @@
 driver (:mod:`gtslam.driver`, docs/method.md §7.1) and write the run's files.
 
 :func:`run_dataset` passes the ground-truth pose of each session's first frame as a prior
-(variance ``config.session.prior_variance``) and snapshots each session's estimates when it
+(variance ``config.session.prior_variance``), or of the first session's only, or none, as
+``config.session.priors`` says (docs/method.md §7.1), and snapshots each session's estimates when it
 ends (the paper's metric); :func:`write_outputs` writes ``poses.csv``, ``poses_final.csv``,
 ``poses_s{K}.tum``, ``loops.csv``, ``times.csv``, ``frames.csv`` (each frame's odometry outcome,
 so every fallback is recorded, and KLD score) and ``config.toml``.
@@ -23,7 +24,7 @@ from numpy.typing import NDArray
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
-from gtslam.driver import dataset_sources, drive
+from gtslam.driver import dataset_sources, drive, resolve_priors
 from gtslam.errors import DatasetError
 from gtslam.features import extract_features
 from gtslam.place import Vocabulary, training_problem
@@ -49,6 +50,7 @@ LOOP_COLUMNS = (
     "cov_scale",
     "accepted",
     "reason",
+    "weight",
 )
 #: ``frames.csv``: each frame's fragment of its session, whether it is on the final map
 #: (``attached``: 1 or 0), its odometry outcome with the reason of the last fit tried and that
@@ -94,6 +96,8 @@ class RunResult:
     loops: list[LoopRecord]
     frames: list[FrameRecord]
     frame_index: list[tuple[int, int]]
+    #: Each loop's weight in the final graph (:meth:`Slam.loop_weights`).
+    loop_weights: list[float | None]
 
     def located(self) -> list[bool]:
         """Whether each frame (by global id) is on the final map."""
@@ -136,6 +140,8 @@ def run_dataset(
         complete in it.
     """
     chosen = _chosen_sessions(dataset, sessions)
+    sources = dataset_sources(chosen)
+    config = config.with_priors(resolve_priors(config.session.priors, sources))
     if map_path is None:
         slam = Slam(config, dataset.camera, vocabulary)
     elif Path(map_path).exists():
@@ -144,11 +150,24 @@ def run_dataset(
         slam = Slam.create(map_path, config, dataset.camera, vocabulary, commit_every=commit_every)
     with slam:
         snapshots = drive(
-            slam, dataset_sources(chosen), progress=progress, label=config.method, where=map_path
+            slam,
+            sources,
+            config.session.priors,
+            progress=progress,
+            label=config.method,
+            where=map_path,
         )
         frames = slam.frames()
         frame_index = [r.source or (r.session, r.index) for r in frames]
-        return RunResult(config, snapshots, slam.poses(), slam.loop_closures(), frames, frame_index)
+        return RunResult(
+            config,
+            snapshots,
+            slam.poses(),
+            slam.loop_closures(),
+            frames,
+            frame_index,
+            slam.loop_weights(),
+        )
 
 
 def _chosen_sessions(dataset: Dataset, sessions: Sequence[int] | None) -> list[Session]:
@@ -258,8 +277,9 @@ def write_outputs(out: Path, result: RunResult) -> None:
                 _number(loop.cov_scale),
                 int(loop.accepted),
                 loop.reason,
+                "" if weight is None else _number(weight),
             )
-            for loop in result.loops
+            for loop, weight in zip(result.loops, result.loop_weights, strict=True)
         ),
     )
     write_csv(

@@ -374,14 +374,15 @@ class Slam:
         return list(self._state.loops)
 
     @serialised
+    def loop_weights(self) -> list[float | None]:
+        """Each of :meth:`loop_closures`' weight in the graph (``MapState.loop_weight``)."""
+        return [self._state.loop_weight(loop) for loop in self._state.loops]
+
+    @serialised
     def kld_scores(self) -> dict[int, NDArray[np.float64]]:
         """Each frame's KLD score per session (0 in the baseline session; NaN for methods that
         do not use KLD)."""
-        records = self._state.records
-        return {
-            session_id: np.array([records[f].kld for f in session.frames], dtype=np.float64)
-            for session_id, session in self._state.sessions.items()
-        }
+        return self._state.kld_scores()
 
     @serialised
     def frames(self) -> list[FrameRecord]:

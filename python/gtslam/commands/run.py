@@ -37,6 +37,8 @@ log = logging.getLogger(__name__)
 #: :data:`gtslam.config.PROFILES`, listed here so that building the parser imports nothing
 #: heavy (a test checks that they agree); the methods come from :data:`gtslam.methods.METHODS`.
 PROFILE_CHOICES = ("default", "paper")
+#: :data:`gtslam.config.PRIOR_MODES`, for the same reason.
+PRIOR_CHOICES = ("auto", "every", "first", "none")
 
 
 def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -45,9 +47,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "run",
         help="run one SLAM method over a dataset's sessions",
         description=(
-            "Run a SLAM method over every session of DATASET with a ground-truth prior on each "
-            "session's first frame, and write the estimates, loop-closure candidates, timings "
-            "and configuration to OUT. Precedence: explicit flags > --config > --profile."
+            "Run a SLAM method over every session of DATASET (by default with a ground-truth "
+            "prior on each session's first frame, see --priors), and write the estimates, "
+            "loop-closure candidates, timings and configuration to OUT. Precedence: explicit "
+            "flags > --config > --profile."
         ),
     )
     parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
@@ -56,6 +59,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "--profile", choices=PROFILE_CHOICES, help="parameter profile (default: default)"
     )
     parser.add_argument("--backend", choices=("isam2", "batch"), help="override the back end")
+    add_priors_option(parser)
     parser.add_argument("--config", metavar="FILE", help="TOML file over the profile's values")
     parser.add_argument(
         "--vocabulary",
@@ -93,6 +97,19 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     add_output_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
+
+
+def add_priors_option(parser: argparse.ArgumentParser) -> None:
+    """``--priors``, shared by ``run`` and ``evaluate``."""
+    parser.add_argument(
+        "--priors",
+        choices=PRIOR_CHOICES,
+        help="which sessions start at their ground truth: every session's first frame (the "
+        "paper's protocol), only the first session's (later sessions float until place "
+        "recognition and verified loops place them: how a robot really runs), or none (the "
+        "first frame is the origin; accuracy is scored after one SE(2) alignment); auto "
+        "(the default, or session.priors of --config): every with ground truth, else first",
+    )
 
 
 def add_output_options(parser: argparse.ArgumentParser) -> None:
@@ -266,6 +283,8 @@ def resolve_config(args: argparse.Namespace) -> Config | None:
         config = replace(config, method=method)
     if args.backend is not None:
         config = config.with_solver(args.backend)
+    if getattr(args, "priors", None) is not None:
+        config = config.with_priors(args.priors)
     return config
 
 

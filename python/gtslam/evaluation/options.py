@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from gtslam.config import PROFILES
+from gtslam.config import PRIOR_MODES, PROFILES
 from gtslam.methods import METHODS
 
 __all__ = ["EvaluationOptions"]
@@ -14,7 +14,8 @@ __all__ = ["EvaluationOptions"]
 class EvaluationOptions:
     """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, ``jobs`` worker processes,
     the timing profile of ``timing_methods`` (``None``: every evaluated method; empty: none)
-    with ``timing_repeats`` instances per data point, and the wear-map cell size [m]."""
+    with ``timing_repeats`` instances per data point, the wear-map cell size [m] and the
+    runs' ``priors`` (:data:`gtslam.config.PriorMode`)."""
 
     methods: tuple[str, ...] = field(default_factory=lambda: tuple(METHODS))
     profiles: tuple[str, ...] = ("default",)
@@ -23,6 +24,7 @@ class EvaluationOptions:
     timing_methods: tuple[str, ...] | None = None
     wear_cell_m: float = 0.25
     progress: bool = True
+    priors: str = "auto"
 
     def __post_init__(self) -> None:
         unknown = [m for m in (*self.methods, *(self.timing_methods or ())) if m not in METHODS]
@@ -30,6 +32,8 @@ class EvaluationOptions:
             raise ValueError(f"methods must be among {', '.join(METHODS)}, got {unknown}")
         if not self.profiles or any(p not in PROFILES for p in self.profiles):
             raise ValueError(f"profiles must be among {', '.join(PROFILES)}: {self.profiles}")
+        if self.priors not in PRIOR_MODES:
+            raise ValueError(f"priors must be among {', '.join(PRIOR_MODES)}: {self.priors!r}")
         if not self.wear_cell_m > 0:
             raise ValueError(f"wear_cell_m must be positive, got {self.wear_cell_m!r}")
         for name, value in (("jobs", self.jobs), ("timing_repeats", self.timing_repeats)):

@@ -66,7 +66,9 @@ def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_out
 
     both = len(options.profiles) > 1
     configs = {
-        result_name(method, profile, both): Config.for_profile(profile, method)
+        result_name(method, profile, both): Config.for_profile(profile, method).with_priors(
+            options.priors
+        )
         for profile in options.profiles
         for method in options.methods
     }
