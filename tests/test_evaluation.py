@@ -114,18 +114,21 @@ def test_markdown_table_shape_and_rounding() -> None:
         "position_rmse_m": {"kld@paper": 0.123456},
         "orientation_rmse_deg": {"kld@paper": 1.23456},
         "located": {"kld@paper": 0.98765},
+        "priors": {"kld@paper": "none"},
         "per_session": {"kld@paper": {"0": pair, "4": pair}},
         "final_graph": {"kld@paper": pair},
     }
     lines = markdown_table(document).splitlines()
-    assert lines[0].split(" | ")[1:4] == [
+    assert lines[0].split(" | ")[1:5] == [
         "Position RMSE [m]",
         "Orientation RMSE [deg]",
         "Located [%]",
+        "Priors",
     ]
     assert "Session 4 [m / deg]" in lines[0]
     assert lines[2] == (
-        "| KLD [paper] | 0.1235 | 1.235 | 98.8 | 0.1235 / 1.235 | 0.1235 / 1.235 | 0.1235 / 1.235 |"
+        "| KLD [paper] | 0.1235 | 1.235 | 98.8 | none (aligned: one SE(2)) | 0.1235 / 1.235 "
+        "| 0.1235 / 1.235 | 0.1235 / 1.235 |"
     )
 
 

@@ -76,6 +76,7 @@ def test_every_run_directory(report: Path, tiny_dataset: Dataset) -> None:
 def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset) -> None:
     document = json.loads((report / paths.METRICS_JSON).read_text())
     assert set(document) == {
+        "priors",
         "position_rmse_m",
         "orientation_rmse_deg",
         "located",
@@ -124,7 +125,8 @@ def test_metrics_json_matches_table_and_evo(report: Path, tiny_dataset: Dataset)
         assert float(cells[1]) == round(document["position_rmse_m"][method], 4)
         assert float(cells[2]) == round(document["orientation_rmse_deg"][method], 3)
         assert float(cells[3]) == round(100 * document["located"][method], 1)
-        pairs = [tuple(map(float, c.split(" / "))) for c in cells[4:]]
+        assert cells[4] == document["priors"][method] == "every"  # the dataset has ground truth
+        pairs = [tuple(map(float, c.split(" / "))) for c in cells[5:]]
         expected = [document["per_session"][method][s] for s in sessions]
         expected.append(document["final_graph"][method])
         assert pairs == [
@@ -193,6 +195,16 @@ def test_labelled_loops_and_confusion(report: Path, tiny_dataset: Dataset) -> No
         np.testing.assert_array_equal(np.isfinite(loops["err_m"]), estimated)
         assert (loops["err_deg"][estimated] <= 180).all()
         assert np.array(entry["session_matrix"]).sum() == entry["accepted"]
+        # Each accepted loop has its final weight in the graph; the others have none.
+        accepted = loops["accepted"].astype(bool)
+        weights = loops["weight"]
+        assert (np.isfinite(weights) <= accepted).all()
+        assert ((weights[np.isfinite(weights)] >= 0) & (weights[np.isfinite(weights)] <= 1)).all()
+        false = accepted & (
+            (loops["true_loop"] == 0) | (loops["err_m"] > 0.01) | (loops["err_deg"] > 1.0)
+        )
+        assert entry["false_accepted"] == int(false.sum())
+        assert entry["false_accepted_weight_under_0.1"] == int((weights[false] < 0.1).sum())
         if method == "odometry":
             assert count == 0
             continue

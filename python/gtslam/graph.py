@@ -158,11 +158,6 @@ class PoseGraph:
         """``"isam2"`` or ``"batch"``."""
         return self._config.solver
 
-    @property
-    def empty(self) -> bool:
-        """Whether no key has an estimate or a queued guess."""
-        return not self._keys and self._pending_values.size() == 0
-
     def __contains__(self, key: int) -> bool:
         return key in self._keys or (key >= 0 and self._pending_values.exists(key))
 

@@ -4,8 +4,9 @@ With the checks on (the default profile) a frame is joined only by a verified st
 the session's last verified frame (its motion judged against the constant-velocity
 prediction), else from the previous frame when that one could not be verified. When neither
 verifies, the frame starts a new fragment of the session: no factor with a made-up motion.
-A session's first frame joins the map at its prior, or at the origin of an empty map, and
-otherwise starts a floating fragment.
+A session's first frame joins the map at its prior, or at the origin as the map's very first
+frame, and otherwise starts a floating fragment (``original-many``'s fresh map of a later
+session is no world to place it in).
 
 With the checks off (the paper profile) a failed step reuses the previous transform with an
 inflated covariance, a session's first frame without a pose is held by a weak prior, and the
@@ -120,10 +121,10 @@ class Odometry:
     ) -> Step:
         if not session.frames:
             session.verified, session.pending, session.has_step = frame, -1, False
-            if world_from_prior is None and not state.graph.empty:
+            if world_from_prior is None and frame > 0:  # (a fresh map per session too)
                 self._start_fragment(state, session, frame)  # the session's first part: 0
                 return Step("first")
-            # At its prior, or the first frame of an empty map: the map's origin.
+            # At its prior, or the map's very first frame: the map's origin.
             origin = gtsam.Pose2() if world_from_prior is None else world_from_prior
             state.add_to_part(frame, MAP_GRAPH)
             self._prior(state.graph, frame, origin)

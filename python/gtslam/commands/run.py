@@ -136,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gtslam.commands import echo
     from gtslam.dataset import Dataset
+    from gtslam.driver import dataset_sources, resolve_priors
     from gtslam.outputs import OutputFolder
     from gtslam.runner import run_dataset, write_outputs
 
@@ -155,6 +156,9 @@ def run(args: argparse.Namespace) -> int:
         return 2
     output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
     dataset = Dataset.open(args.dataset, allow_outside=args.allow_outside)
+    config = config.with_priors(
+        resolve_priors(config.session.priors, dataset_sources(dataset.sessions))
+    )
     continuing = args.map is not None and Path(args.map).exists()
     sessions = args.sessions
     if continuing:
@@ -208,8 +212,8 @@ def continuation(
     if differences:
         raise MapError(
             f"{map_path} was made with other settings than this run's ({differences}); continue it "
-            "with the --method, --profile, --backend and --config that made it, or start a "
-            "new map with another --map path"
+            "with the --method, --profile, --backend, --priors and --config that made it, or "
+            "start a new map with another --map path"
         )
     chosen = list(sessions) if sessions is not None else [s.session for s in dataset.sessions]
     if not held:

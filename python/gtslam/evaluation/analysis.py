@@ -44,9 +44,11 @@ def analyse_loops(run: RunData, truth: Poses, camera: Camera, out: Path) -> dict
     """Label the run's candidates (rewriting ``<name>/loops.csv`` with the label columns), draw
     its session matrix and, for KLD methods, the authors' confusion pair and box plot.
 
-    Returns the run's entry of ``loops.json``: counts, the confusion matrix of its own
-    decisions (rows truth no loop / loop, columns rejected / accepted), the accepted true
-    loops' median error, and for KLD methods the authors' ``original`` / ``kld`` matrices."""
+    Returns the run's entry of ``loops.json``: counts (with the accepted loops that are false,
+    docs/method.md §10.3, and how many of those weigh under 0.1 in the final graph), the
+    confusion matrix of its own decisions (rows truth no loop / loop, columns rejected /
+    accepted), the accepted true loops' median error, and for KLD methods the authors'
+    ``original`` / ``kld`` matrices."""
     labelled = label_loops(run.loops, truth, camera)
     write_labelled_loops(out / run.name / "loops.csv", labelled)
     accepted = labelled["accepted"].astype(bool)
@@ -54,10 +56,15 @@ def analyse_loops(run: RunData, truth: Poses, camera: Camera, out: Path) -> dict
     sessions = sorted(truth)
     matrix = session_matrix(labelled, sessions)
     good = labelled["err_m"][accepted & true_loop]
+    # False as docs/method.md §10.3 counts them: footprints apart, or off by > 1 cm or 1°.
+    false = accepted & (~true_loop | (labelled["err_m"] > 0.01) | (labelled["err_deg"] > 1.0))
+    weights = labelled["weight"][false] if "weight" in labelled else np.full(false.sum(), np.nan)
     summary: dict[str, Any] = {
         "candidates": len(accepted),
         "accepted": int(accepted.sum()),
         "true_loops": int(true_loop.sum()),
+        "false_accepted": int(false.sum()),
+        "false_accepted_weight_under_0.1": int((weights < 0.1).sum()),
         "confusion": _matrix(confusion_matrix(true_loop, accepted)),
         "sessions": sessions,
         "session_matrix": _matrix(matrix),

@@ -28,8 +28,8 @@ def _figure(caption: str, path: str) -> str:
 def _loop_rows(runs: Sequence[RunData], loops: Mapping[str, Any]) -> list[str]:
     lines = [
         "| Method | candidates | accepted | true loops | TP | FP | FN | TN | "
-        "median error of accepted true loops [mm] |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "median error of accepted true loops [mm] | false accepted (weight < 0.1 at the end) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for run in runs:
         entry = loops[run.name]
@@ -38,7 +38,8 @@ def _loop_rows(runs: Sequence[RunData], loops: Mapping[str, Any]) -> list[str]:
         shown = "n/a" if error is None else f"{1e3 * error:.2f}"
         lines.append(
             f"| {label(run.name)} | {entry['candidates']} | {entry['accepted']} | "
-            f"{entry['true_loops']} | {tp} | {fp} | {fn} | {tn} | {shown} |"
+            f"{entry['true_loops']} | {tp} | {fp} | {fn} | {tn} | {shown} | "
+            f"{entry['false_accepted']} ({entry['false_accepted_weight_under_0.1']}) |"
         )
     return lines
 
