@@ -49,7 +49,7 @@ def _run(
     ``no_loops``); the odometry step into ``wrong_step`` is wrong by :data:`WRONG`, and
     ``false_loop_at`` also closes a loop to a frame across the circle."""
     truth = _truth(2 * LAP)
-    graph = PoseGraph(backend)
+    graph = PoseGraph(backend, log=True)
     graph.add_prior(0, _pose(truth[0]), (1e-3, 1e-3, 1e-3))
     graph.insert(0, _pose(truth[0]))
     graph.optimize()
@@ -96,6 +96,17 @@ def test_a_wrong_odometry_factor_among_loops_is_rejected(solver: str) -> None:
     # Every loop is back in the graph at full weight.
     weights = [healed.loop_weight(f, f - LAP) for f in range(LAP, 2 * LAP)]
     assert min(w for w in weights if w is not None) > 0.99
+
+
+def test_a_healed_graph_replays_to_the_same_poses() -> None:
+    # A map file stores the operations, not the healing: replaying them heals again, alike.
+    graph, truth = _run(HEALING, wrong_step=LAP + 10)
+    replayed = PoseGraph(HEALING)
+    for op in graph.drain():
+        replayed.apply(op)
+    assert replayed.heals == graph.heals >= 1
+    keys = list(range(len(truth)))
+    np.testing.assert_array_equal(replayed.poses(keys), graph.poses(keys))
 
 
 def test_the_wrong_step_of_a_run_without_loops_is_the_one_rejected() -> None:
