@@ -136,8 +136,9 @@ def test_no_module_but_the_method_table_compares_a_method_name() -> None:
 
 
 def test_the_facade_stays_small() -> None:
+    # Wiring and one short method per public operation (400 until issue 16's localize).
     lines = (PACKAGE / "slam.py").read_text(encoding="utf-8").count("\n")
-    assert lines <= 400, f"slam.py has {lines} lines"
+    assert lines <= 420, f"slam.py has {lines} lines"
 
 
 def test_the_method_table_and_the_cli_parser_import_neither_opencv_nor_gtsam() -> None:

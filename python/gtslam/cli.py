@@ -17,7 +17,7 @@ from gtslam import __version__
 from gtslam.errors import GtslamError, printable
 
 #: Subcommand modules, in the order ``gtslam --help`` lists them.
-COMMANDS = ("synth", "fetch", "vocab", "run", "evaluate", "demo", "bench")
+COMMANDS = ("synth", "fetch", "vocab", "run", "localize", "evaluate", "demo", "bench")
 
 log = logging.getLogger("gtslam")
 

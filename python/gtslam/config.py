@@ -367,7 +367,8 @@ class ChecksConfig:
     matched again at ``loose_ratio`` (at most ``matcher.ratio``: never), and those fits too must
     agree as an ambiguous fit must. A fragment attaches to the map (or to an older fragment)
     once ``attach_loops`` verified loops agree on where it lies, within ``attach_tolerance_m``
-    and ``attach_tolerance_rad``.
+    and ``attach_tolerance_rad``. :meth:`gtslam.Slam.localize` answers a global call once
+    ``localize_fits`` verified fits to distinct map frames agree within the same tolerances.
     """
 
     enabled: bool = True
@@ -388,6 +389,7 @@ class ChecksConfig:
     attach_loops: int = 3
     attach_tolerance_m: float = 0.02
     attach_tolerance_rad: float = 0.02
+    localize_fits: int = 3
 
     def __post_init__(self) -> None:
         _flag("checks.enabled", self.enabled)
@@ -416,6 +418,7 @@ class ChecksConfig:
         if self.loose_ratio > 1.0:
             raise _fail("checks.loose_ratio", "must be <= 1", self.loose_ratio)
         _integer("checks.attach_loops", self.attach_loops, 1, 1000, "a loop count")
+        _integer("checks.localize_fits", self.localize_fits, 1, 1000, "a fit count")
         _number("checks.attach_tolerance_m", self.attach_tolerance_m, 0.0)
         _number("checks.attach_tolerance_rad", self.attach_tolerance_rad, 0.0)
 

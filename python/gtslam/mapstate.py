@@ -171,6 +171,21 @@ class MapState:
 
     # --- sessions ---------------------------------------------------------------------------
 
+    def new_session_id(self, session_id: object) -> int:
+        """``session_id`` checked for a new session (``None``: one more than the largest so
+        far, 0 for the first): ``TypeError`` unless an integer, ``ValueError`` unless a 64-bit
+        signed one not taken yet."""
+        if session_id is None:
+            return max(self.sessions, default=-1) + 1
+        if isinstance(session_id, bool) or not isinstance(session_id, int | np.integer):
+            raise TypeError(f"session_id must be an integer, got {session_id!r}")
+        number = int(session_id)
+        if not -(2**63) <= number < 2**63:
+            raise ValueError(f"session_id must be a 64-bit signed integer, got {number}")
+        if number in self.sessions:
+            raise ValueError(f"session {number} already exists")
+        return number
+
     def start_session(self, session_id: int, config: Config) -> dict[int, BowVector]:
         """Finish the current session and make ``session_id`` current; returns the
         bag-of-words vectors of the finished session's frames when a vocabulary trained now

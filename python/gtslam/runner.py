@@ -31,7 +31,14 @@ from gtslam.place import Vocabulary, training_problem
 from gtslam.records import FrameRecord, LoopRecord
 from gtslam.slam import Slam
 
-__all__ = ["FRAME_COLUMNS", "RunResult", "dataset_vocabulary", "run_dataset", "write_outputs"]
+__all__ = [
+    "FRAME_COLUMNS",
+    "RunResult",
+    "chosen_sessions",
+    "dataset_vocabulary",
+    "run_dataset",
+    "write_outputs",
+]
 
 log = logging.getLogger(__name__)
 
@@ -139,7 +146,7 @@ def run_dataset(
         The map file cannot be used (see :meth:`Slam.open`), or a chosen session is already
         complete in it.
     """
-    chosen = _chosen_sessions(dataset, sessions)
+    chosen = chosen_sessions(dataset, sessions)
     sources = dataset_sources(chosen)
     config = config.with_priors(resolve_priors(config.session.priors, sources))
     if map_path is None:
@@ -170,7 +177,9 @@ def run_dataset(
         )
 
 
-def _chosen_sessions(dataset: Dataset, sessions: Sequence[int] | None) -> list[Session]:
+def chosen_sessions(dataset: Dataset, sessions: Sequence[int] | None) -> list[Session]:
+    """The sessions of ``dataset`` numbered ``sessions``, in that order (default: all);
+    :class:`DatasetError` for a number it does not have, ``ValueError`` for a repeated one."""
     if sessions is None:
         return list(dataset.sessions)
     numbers = [s.session for s in dataset.sessions]

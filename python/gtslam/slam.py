@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError, MapError
+from gtslam.localization import Localization, Localizer
 from gtslam.lookahead import insert_with_lookahead
 from gtslam.loop_closing import LoopCloser
 from gtslam.mapstate import MapState
@@ -38,7 +39,7 @@ from gtslam.records import (
     StageTimes,
 )
 from gtslam.registration import Registrar
-from gtslam.se2 import pose2
+from gtslam.se2 import as_array, pose2
 from gtslam.threads import serialised
 
 __all__ = ["FrameInput", "FrameRecord", "LoopRecord", "Observation", "Slam", "StageTimes"]
@@ -108,6 +109,7 @@ class Slam:
         registrar = Registrar(config, camera)
         self._odometry = Odometry(config, registrar)
         self._loops = LoopCloser(config, camera.footprint(config.ground.projection), registrar)
+        self._localizer = Localizer(config, registrar)
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
         self._lock = threading.RLock()
         self._closed = False
@@ -240,15 +242,7 @@ class Slam:
         """Start a new session and return its id (``None``: one more than the largest so far,
         0 for the first; ids are 64-bit signed integers). Frames inserted next belong to it."""
         state = self._state
-        if session_id is None:
-            session_id = max(state.sessions, default=-1) + 1
-        if isinstance(session_id, bool) or not isinstance(session_id, int | np.integer):
-            raise TypeError(f"session_id must be an integer, got {session_id!r}")
-        session_id = int(session_id)
-        if not -(2**63) <= session_id < 2**63:
-            raise ValueError(f"session_id must be a 64-bit signed integer, got {session_id}")
-        if session_id in state.sessions:
-            raise ValueError(f"session {session_id} already exists")
+        session_id = state.new_session_id(session_id)
         self._writable()
         had_vocabulary = state.places.vocabulary is not None
         vectors = self._state.start_session(session_id, self._config)
@@ -393,6 +387,26 @@ class Slam:
     def frame(self, frame: int) -> FrameRecord:
         """The record of one inserted frame (``frames()[frame]`` without copying the list)."""
         return self._state.records[frame]
+
+    @serialised
+    def localize(
+        self,
+        image_bgr: NDArray[np.uint8] | Observation,
+        prior: ArrayLike | gtsam.Pose2 | None = None,
+        wheel_odometry: ArrayLike | gtsam.Pose2 | None = None,
+    ) -> Localization | None:
+        """Where ``image_bgr`` (or its :meth:`observe` result) was taken on the map, which is
+        not changed (docs/method.md §10.5): global, or tracked from ``prior`` and the
+        ``wheel_odometry`` since it; ``None`` when it cannot tell. Errors: :meth:`insert_frame`."""
+        try:
+            start = None if prior is None else as_array(pose2(prior))
+            wheel = None if wheel_odometry is None else as_array(pose2(wheel_odometry))
+        except ValueError as error:
+            raise FrameError(str(error)) from error
+        if wheel is not None and start is None:
+            raise FrameError("wheel_odometry is the motion since a prior: pass the prior too")
+        observation = self._observer.take(image_bgr)
+        return self._localizer.localize(self._state, observation, start, wheel, StageTimes())
 
     @serialised
     def marginal_covariance(self, frame: int) -> NDArray[np.float64]:
