@@ -99,6 +99,13 @@ def test_file_layout(stored_map: Path, vocabulary: Vocabulary, tiny_dataset: Dat
         first = extract_features(tiny_dataset.sessions[0][0].image(), tiny_dataset.camera)
         assert rows[0][3] == len(first)
         assert rows[0][4] == first.descriptors.tobytes()
+        # The file keeps the pixel keypoints that the map in memory does not.
+        (pixels,) = db.execute("SELECT keypoints FROM frames WHERE frame = 0").fetchone()
+        assert pixels == first.keypoints_px.tobytes()
+        with Slam.open(stored_map, readonly=True) as reopened:
+            kept = reopened._state.features[0]
+            np.testing.assert_array_equal(kept.descriptors, first.descriptors)
+            assert kept.keypoints_px.shape == (0, 2)
         ops = db.execute("SELECT kind, graph FROM factors ORDER BY seq").fetchall()
         kinds = [kind for kind, _ in ops]
         # frame 0: its prior, its guess and one back-end update; then odometry factors

@@ -51,7 +51,9 @@ class SessionTrack:
 @dataclass(slots=True, eq=False)
 class MapState:
     """Everything a map holds; frame ids index ``features``, ``thumbnails``, ``records`` and
-    ``part`` (each frame's graph: :data:`MAP_GRAPH` or a floating fragment's number)."""
+    ``part`` (each frame's graph: :data:`MAP_GRAPH` or a floating fragment's number). A
+    frame's features are kept without their pixel keypoints (:meth:`add_features`): only the
+    map file needs those, and it gets them with the frame."""
 
     graph: PoseGraph
     places: PlaceIndex
@@ -109,6 +111,11 @@ class MapState:
     def located(self, frame: int) -> bool:
         """Whether ``frame`` is on the map (not in a floating fragment)."""
         return self.part[frame] == MAP_GRAPH
+
+    def add_features(self, features: Features) -> None:
+        """Keep the next frame's floor points and descriptors (16 bytes per feature less than
+        its :class:`Features` with the pixel keypoints, which nothing reads again)."""
+        self.features.append(Features(features.points_m, features.descriptors, _NO_PIXELS))
 
     def view(self, frame: int) -> View:
         """What registration needs of ``frame``."""
@@ -243,7 +250,7 @@ class MapState:
         if record.frame != len(self.features):
             raise ValueError(f"frame {record.frame} is out of order")
         self.tracker.restore_frame(stored.gray)
-        self.features.append(stored.features)
+        self.add_features(stored.features)
         self.thumbnails.append(stored.thumbnail)
         self.places.add(record.frame, stored.features, stored.bow)
         ops = list(stored.ops)
@@ -339,6 +346,10 @@ class MapState:
                 out[session_id] = self.session_poses(session)
         return out
 
+
+#: The pixel keypoints of a kept frame's features: none (:meth:`MapState.add_features`).
+_NO_PIXELS = np.empty((0, 2), dtype=np.float64)
+_NO_PIXELS.setflags(write=False)
 
 #: The part of a frame whose fragment was dropped with its session's map (``original-many``).
 _GONE = -2

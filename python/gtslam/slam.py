@@ -310,7 +310,7 @@ class Slam:
         score = state.tracker.add_frame(
             session.session_id, (observation.counts, observation.gray_png)
         )
-        state.features.append(observation.features)
+        state.add_features(observation.features)
         state.thumbnails.append(observation.thumbnail)
         times.features_s = ahead + perf_counter() - start
 
