@@ -192,6 +192,8 @@ class GraphOp:
     """One pose-graph operation as the graph's log saw it; :meth:`gtslam.graph.PoseGraph.apply`
     performs it again.
 
+    ``key_b`` of an anchor is the loop's candidate frame (-1 in maps written before
+    issue 15: its loop then has no weight, :meth:`gtslam.graph.PoseGraph.loop_weight`).
     ``measurement`` is the pose (x, y, theta) of a prior, between factor, anchor or guess;
     ``covariance`` the prior's sigmas (3) or the between factor's or anchor's row-major
     covariance (9). ``graph`` is the graph it acts on: :data:`MAP_GRAPH` or a fragment's
