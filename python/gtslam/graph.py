@@ -140,6 +140,7 @@ class PoseGraph:
         self._odometry_out_of: dict[int, list[int]] = {}
         self._held: set[int] = set()
         self._rejected: set[int] = set()
+        self._queued_loops: list[int] = []  # the loop slots not handed to the back end yet
         self._contradictions = 0
         #: How many times the graph was healed.
         self.heals = 0
@@ -195,6 +196,7 @@ class PoseGraph:
         slot, ends = self._next_slot, (int(key_a), int(key_b))
         if loop:
             self._loop_slots[ends] = slot
+            self._queued_loops.append(slot)
             self._held.update(ends)
         else:
             self._odometry_ends[slot] = ends
@@ -226,6 +228,7 @@ class PoseGraph:
         noise = covariance_model(cov, kernel, kernel_c)
         self._loop_pending = True
         self._loop_slots[(int(key), int(candidate))] = self._next_slot
+        self._queued_loops.append(self._next_slot)
         self._held.add(int(key))
         self._pending.add(gtsam.PriorFactorPose2(key, pose2(pose), noise))
         if self._log is not None:
@@ -250,14 +253,13 @@ class PoseGraph:
             self._record(self._op("update"))
         if self._pending.size() == 0 and self._pending_values.size() == 0:
             return
-        first_new = int(self._graph.size())
-        loops = self._loop_pending
+        new_loops, self._queued_loops = self._queued_loops, []
         self._graph.push_back(self._pending)
         new_keys = self._pending_values.keys()  # a gtsam KeyVector, not a dict view
         self._keys.update(int(key) for key in new_keys)
         self._solve()
-        if loops and self._config.heal:
-            self._judge_loops(first_new)
+        if new_loops and self._config.heal:
+            self._judge_loops(new_loops)
 
     def _solve(self) -> None:
         """The back end's update with the queued factors and guesses."""
@@ -319,10 +321,9 @@ class PoseGraph:
             gaussian_noise(factor.noiseModel()).mahalanobisDistance(factor.unwhitenedError(values))
         )
 
-    def _judge_loops(self, first_new: int) -> None:
-        """Count the loop factors from slot ``first_new`` on that contradict the estimate just
-        solved; heal once ``heal_after`` have since the last healing."""
-        new_loops = [slot for slot in self._loop_slots.values() if slot >= first_new]
+    def _judge_loops(self, new_loops: list[int]) -> None:
+        """Count the loop factors just added (their slots ``new_loops``) that contradict the
+        estimate just solved; heal once ``heal_after`` have since the last healing."""
         bound = self._config.heal_max_mahalanobis
         self._contradictions += sum(self._mahalanobis(slot) > bound for slot in new_loops)
         if self._contradictions >= self._config.heal_after:
