@@ -127,7 +127,6 @@ class PoseGraph:
             self._isam = gtsam.ISAM2(self._isam_params())
         self._keys: set[int] = set()  # keys handed to the back end
         self._estimate: gtsam.Values | None = gtsam.Values()  # None: recompute (iSAM2)
-        self._loop_pending = False
         # Healing (docs/method.md §10.3): the slots in ``_graph`` of the priors (known
         # inliers) and of each loop factor by (frame, candidate); the slots the last healing
         # rejected; loops that contradicted the map since.
@@ -192,7 +191,6 @@ class PoseGraph:
         (x, y, theta) and an optional robust kernel (see :func:`covariance_model`). ``loop``
         marks a loop closure, after which iSAM2 runs its extra updates."""
         noise = covariance_model(cov, kernel, kernel_c)
-        self._loop_pending |= loop
         slot, ends = self._next_slot, (int(key_a), int(key_b))
         if loop:
             self._loop_slots[ends] = slot
@@ -226,7 +224,6 @@ class PoseGraph:
         on ``key`` at ``pose`` with full covariance ``cov`` and an optional robust kernel (see
         :func:`anchor`); iSAM2 runs its extra updates after it as after any loop."""
         noise = covariance_model(cov, kernel, kernel_c)
-        self._loop_pending = True
         self._loop_slots[(int(key), int(candidate))] = self._next_slot
         self._queued_loops.append(self._next_slot)
         self._held.add(int(key))
@@ -257,15 +254,16 @@ class PoseGraph:
         self._graph.push_back(self._pending)
         new_keys = self._pending_values.keys()  # a gtsam KeyVector, not a dict view
         self._keys.update(int(key) for key in new_keys)
-        self._solve()
+        self._solve(loops=bool(new_loops))
         if new_loops and self._config.heal:
             self._judge_loops(new_loops)
 
-    def _solve(self) -> None:
-        """The back end's update with the queued factors and guesses."""
+    def _solve(self, loops: bool) -> None:
+        """The back end's update with the queued factors and guesses (``loops``: among them
+        a loop factor, after which iSAM2 runs its extra updates)."""
         if self._isam is not None:
             self._isam.update(self._pending, self._pending_values)
-            if self._loop_pending:
+            if loops:
                 for _ in range(self._config.isam2_extra_updates):
                     self._isam.update()
             # Every estimate is computed on demand: a full calculateEstimate per frame would
@@ -279,7 +277,6 @@ class PoseGraph:
             self._estimate = self._values
         self._pending = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
-        self._loop_pending = False
 
     def _lm_params(self) -> gtsam.LevenbergMarquardtParams:
         params = gtsam.LevenbergMarquardtParams()
