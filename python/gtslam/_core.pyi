@@ -85,6 +85,19 @@ def footprint(
 ) -> NDArray[np.float64]: ...
 def overlap_area(poly_a: NDArray[np.float64], poly_b: NDArray[np.float64]) -> float: ...
 def overlap_areas(poly: NDArray[np.float64], polys: NDArray[np.float64]) -> NDArray[np.float64]: ...
+def simple_overlap_area(poly_a: NDArray[np.float64], poly_b: NDArray[np.float64]) -> float: ...
+def undistort_pixels(
+    pixels: NDArray[np.float64],
+    K: NDArray[np.float64],
+    model: Literal["pinhole", "fisheye"],
+    coefficients: NDArray[np.float64],
+) -> NDArray[np.float64]: ...
+def distort_pixels(
+    pixels: NDArray[np.float64],
+    K: NDArray[np.float64],
+    model: Literal["pinhole", "fisheye"],
+    coefficients: NDArray[np.float64],
+) -> NDArray[np.float64]: ...
 
 # --- estimate ------------------------------------------------------------------------------
 @final

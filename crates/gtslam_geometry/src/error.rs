@@ -62,6 +62,26 @@ pub enum GeometryError {
         /// Image height, pixels.
         height: u32,
     },
+    /// Distortion coefficients that do not form a model.
+    #[error("invalid lens distortion: {reason}")]
+    InvalidDistortion {
+        /// What is wrong.
+        reason: String,
+    },
+    /// The lens distortion cannot be inverted at a pixel (it lies where the model folds over
+    /// or outside the image the model maps to).
+    #[error(
+        "pixel {index} (u = {u}, v = {v}) cannot be undistorted: the distortion model does not \
+         map a unique ray there (it folds over); check the coefficients and the image size"
+    )]
+    NotInvertible {
+        /// Row of the pixel in the input.
+        index: usize,
+        /// Column coordinate.
+        u: f64,
+        /// Row coordinate.
+        v: f64,
+    },
     /// A projection mode name other than `"exact"` or `"paper"`.
     #[error("unknown projection mode {0:?}; expected \"exact\" or \"paper\"")]
     UnknownMode(String),
@@ -121,6 +141,9 @@ pub enum PolygonProblem {
          only convex polygons are supported"
     )]
     NotConvex,
+    /// Two edges of the polygon cross.
+    #[error("the polygon's boundary crosses itself (edges {0} and {1}); it must be simple")]
+    SelfIntersecting(usize, usize),
 }
 
 impl PolygonProblem {

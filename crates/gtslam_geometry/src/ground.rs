@@ -6,7 +6,7 @@
 
 use std::str::FromStr;
 
-use nalgebra::{Matrix3, Matrix4, Point2, Vector3};
+use nalgebra::{Matrix3, Matrix4, Point2, Vector2, Vector3};
 
 use crate::error::GeometryError;
 
@@ -42,6 +42,61 @@ impl FromStr for ProjectionMode {
     }
 }
 
+/// A pinhole camera's intrinsics `K = [[fx, s, cx], [0, fy, cy], [0, 0, 1]]`, in pixels.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Intrinsics {
+    fx: f64,
+    fy: f64,
+    skew: f64,
+    cx: f64,
+    cy: f64,
+}
+
+impl Intrinsics {
+    /// Checks `k`: finite, `fx, fy > 0`, `K[1, 0] = 0` and last row `(0, 0, 1)`.
+    pub fn new(k: &Matrix3<f64>) -> Result<Self, GeometryError> {
+        let bad_k = |reason: &str| GeometryError::InvalidIntrinsics {
+            reason: reason.to_owned(),
+        };
+        if k.iter().any(|v| !v.is_finite()) {
+            return Err(bad_k("it contains NaN or infinite values"));
+        }
+        if k.row(2) != Matrix3::identity().row(2) {
+            return Err(bad_k("the last row must be (0, 0, 1)"));
+        }
+        if k[(1, 0)] != 0.0 {
+            return Err(bad_k("K[1, 0] must be 0"));
+        }
+        if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
+            return Err(bad_k(
+                "the focal lengths fx = K[0, 0] and fy = K[1, 1] must be positive",
+            ));
+        }
+        Ok(Self {
+            fx: k[(0, 0)],
+            fy: k[(1, 1)],
+            skew: k[(0, 1)],
+            cx: k[(0, 2)],
+            cy: k[(1, 2)],
+        })
+    }
+
+    /// `K⁻¹ [u, v, 1]` without its last component: the pixel on the normalised image plane.
+    pub fn normalized(&self, pixel: &Point2<f64>) -> Vector2<f64> {
+        let y = (pixel.y - self.cy) / self.fy;
+        let x = (pixel.x - self.cx - self.skew * y) / self.fx;
+        Vector2::new(x, y)
+    }
+
+    /// The pixel of the normalised image point `n`: `K [n.x, n.y, 1]`.
+    pub fn pixel(&self, n: &Vector2<f64>) -> Point2<f64> {
+        Point2::new(
+            self.fx * n.x + self.skew * n.y + self.cx,
+            self.fy * n.y + self.cy,
+        )
+    }
+}
+
 /// A calibrated pinhole camera mounted on the robot, looking at the floor.
 ///
 /// # Examples
@@ -66,11 +121,7 @@ impl FromStr for ProjectionMode {
 /// ```
 #[derive(Debug, Clone, PartialEq)]
 pub struct FloorCamera {
-    fx: f64,
-    fy: f64,
-    skew: f64,
-    cx: f64,
-    cy: f64,
+    intrinsics: Intrinsics,
     /// `R_RC · R_CO`: optical-frame directions to robot-frame directions.
     robot_from_optical: Matrix3<f64>,
     /// Camera centre in the robot frame, metres.
@@ -84,23 +135,7 @@ impl FloorCamera {
     /// rigid within [`RIGID_TOLERANCE`], with last row `(0, 0, 0, 1)` and the camera above the
     /// floor (`t_rc[(2, 3)] > 0`).
     pub fn new(k: &Matrix3<f64>, t_rc: &Matrix4<f64>) -> Result<Self, GeometryError> {
-        let bad_k = |reason: &str| GeometryError::InvalidIntrinsics {
-            reason: reason.to_owned(),
-        };
-        if k.iter().any(|v| !v.is_finite()) {
-            return Err(bad_k("it contains NaN or infinite values"));
-        }
-        if k.row(2) != Matrix3::identity().row(2) {
-            return Err(bad_k("the last row must be (0, 0, 1)"));
-        }
-        if k[(1, 0)] != 0.0 {
-            return Err(bad_k("K[1, 0] must be 0"));
-        }
-        if k[(0, 0)] <= 0.0 || k[(1, 1)] <= 0.0 {
-            return Err(bad_k(
-                "the focal lengths fx = K[0, 0] and fy = K[1, 1] must be positive",
-            ));
-        }
+        let intrinsics = Intrinsics::new(k)?;
         let bad_pose = |reason: String| GeometryError::InvalidPose { reason };
         if t_rc.iter().any(|v| !v.is_finite()) {
             return Err(bad_pose("it contains NaN or infinite values".to_owned()));
@@ -126,11 +161,7 @@ impl FloorCamera {
             return Err(GeometryError::CameraBelowFloor { height: position.z });
         }
         Ok(Self {
-            fx: k[(0, 0)],
-            fy: k[(1, 1)],
-            skew: k[(0, 1)],
-            cx: k[(0, 2)],
-            cy: k[(1, 2)],
+            intrinsics,
             robot_from_optical: r_rc * R_CO,
             position,
         })
@@ -144,9 +175,8 @@ impl FloorCamera {
     /// Robot-frame direction `R_RC · R_CO · K⁻¹ [u, v, 1]` of the ray through `pixel`
     /// (not normalised: its component along the optical axis is 1).
     pub fn ray(&self, pixel: &Point2<f64>) -> Vector3<f64> {
-        let y = (pixel.y - self.cy) / self.fy;
-        let x = (pixel.x - self.cx - self.skew * y) / self.fx;
-        self.robot_from_optical * Vector3::new(x, y, 1.0)
+        let n = self.intrinsics.normalized(pixel);
+        self.robot_from_optical * Vector3::new(n.x, n.y, 1.0)
     }
 
     /// The floor point, robot frame (metres), seen at `pixel` = (u, v).

@@ -27,11 +27,14 @@
 mod error;
 mod fov;
 mod ground;
+mod lens;
 mod polygon;
 
 pub use error::{GeometryError, PolygonName, PolygonProblem};
 pub use fov::footprint;
-pub use ground::{FloorCamera, ProjectionMode, RIGID_TOLERANCE, R_CO};
+pub use ground::{FloorCamera, Intrinsics, ProjectionMode, RIGID_TOLERANCE, R_CO};
+pub use lens::{Distortion, Lens, LensModel, UNDISTORT_TOLERANCE};
 pub use polygon::{
-    intersect_convex_polygons, overlap_area, overlap_areas, LENGTH_TOLERANCE, MAX_POLYGON_VERTICES,
+    intersect_convex_polygons, overlap_area, overlap_areas, simple_overlap_area, LENGTH_TOLERANCE,
+    MAX_POLYGON_VERTICES,
 };

@@ -301,6 +301,115 @@ pub fn overlap_areas<P: AsRef<[Point2<f64>]>>(
         .collect()
 }
 
+/// Checks that `vertices` (finite, 3 to [`MAX_POLYGON_VERTICES`]) trace a simple polygon: no
+/// two non-adjacent edges cross or touch, no two adjacent edges fold back onto each other.
+fn check_simple(vertices: &[Point2<f64>]) -> Result<(), PolygonProblem> {
+    let n = vertices.len();
+    if n < 3 {
+        return Err(PolygonProblem::TooFewVertices(n));
+    }
+    if n > MAX_POLYGON_VERTICES {
+        return Err(PolygonProblem::TooManyVertices(n));
+    }
+    if let Some(i) = vertices
+        .iter()
+        .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        return Err(PolygonProblem::NonFiniteVertex(i));
+    }
+    let edge = |i: usize| (vertices[i], vertices[(i + 1) % n]);
+    for i in 0..n {
+        for j in i + 2..n {
+            if i == 0 && j == n - 1 {
+                continue; // adjacent through vertex 0
+            }
+            if segments_meet(edge(i), edge(j)) {
+                return Err(PolygonProblem::SelfIntersecting(i, j));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Whether two closed segments share a point.
+fn segments_meet(a: (Point2<f64>, Point2<f64>), b: (Point2<f64>, Point2<f64>)) -> bool {
+    let side = |p: Point2<f64>, q: Point2<f64>, r: Point2<f64>| (q - p).perp(&(r - p));
+    let within = |p: Point2<f64>, q: Point2<f64>, r: Point2<f64>| {
+        r.x >= p.x.min(q.x) && r.x <= p.x.max(q.x) && r.y >= p.y.min(q.y) && r.y <= p.y.max(q.y)
+    };
+    let (d1, d2) = (side(b.0, b.1, a.0), side(b.0, b.1, a.1));
+    let (d3, d4) = (side(a.0, a.1, b.0), side(a.0, a.1, b.1));
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    (d1 == 0.0 && within(b.0, b.1, a.0))
+        || (d2 == 0.0 && within(b.0, b.1, a.1))
+        || (d3 == 0.0 && within(a.0, a.1, b.0))
+        || (d4 == 0.0 && within(a.0, a.1, b.1))
+}
+
+/// The fan triangles `(v0, vi, vi+1)` of a simple polygon with the sign that makes their sum the
+/// polygon's indicator function (the winding number): the triangle's orientation relative to the
+/// polygon's.
+fn signed_fan(vertices: &[Point2<f64>]) -> Vec<([Point2<f64>; 3], f64)> {
+    let orientation = signed_area(vertices).signum();
+    let apex = vertices[0];
+    vertices
+        .windows(2)
+        .skip(1)
+        .filter_map(|w| {
+            let triangle = [apex, w[0], w[1]];
+            let sign = signed_area(&triangle).signum() * orientation;
+            (sign != 0.0).then_some((triangle, sign))
+        })
+        .collect()
+}
+
+/// Area of the intersection of two simple polygons (convex or not), in the square of the input
+/// unit.
+///
+/// Each polygon's indicator function is the signed sum of its fan triangles, so the overlap is
+/// `Σᵢ Σⱼ sᵢ sⱼ |Tᵢ ∩ Tⱼ|` over pairs of triangles (convex clipping, bounding boxes first): exact
+/// for any simple polygon, at a cost in proportion to the product of the vertex counts. Either
+/// orientation. Fails with [`GeometryError::InvalidPolygon`] for fewer than three or more than
+/// [`MAX_POLYGON_VERTICES`] vertices, non-finite coordinates or a boundary that crosses or
+/// touches itself.
+///
+/// # Examples
+///
+/// ```
+/// use gtslam_geometry::simple_overlap_area;
+/// use nalgebra::Point2;
+///
+/// // An L of three unit squares, and the unit square at its missing corner shifted by half.
+/// let l = [(0.0, 0.0), (2.0, 0.0), (2.0, 1.0), (1.0, 1.0), (1.0, 2.0), (0.0, 2.0)]
+///     .map(|(x, y)| Point2::new(x, y));
+/// let square = [(0.5, 0.5), (1.5, 0.5), (1.5, 1.5), (0.5, 1.5)].map(|(x, y)| Point2::new(x, y));
+/// assert!((simple_overlap_area(&l, &square)? - 0.75).abs() < 1e-12);
+/// # Ok::<(), gtslam_geometry::GeometryError>(())
+/// ```
+pub fn simple_overlap_area(
+    poly_a: &[Point2<f64>],
+    poly_b: &[Point2<f64>],
+) -> Result<f64, GeometryError> {
+    check_simple(poly_a).map_err(|p| p.of(PolygonName::A))?;
+    check_simple(poly_b).map_err(|p| p.of(PolygonName::B))?;
+    let (fan_a, fan_b) = (signed_fan(poly_a), signed_fan(poly_b));
+    let mut work = Workspace::default();
+    let mut total = 0.0;
+    for (ta, sa) in &fan_a {
+        // A triangle is convex (or degenerate, which the fan dropped): it always validates.
+        let Ok(a) = Convex::new(ta) else { continue };
+        for (tb, sb) in &fan_b {
+            let Ok(b) = Convex::new(tb) else { continue };
+            total += sa * sb * overlap(&a, &b, &mut work);
+        }
+    }
+    Ok(total.max(0.0))
+}
+
 #[cfg(test)]
 #[allow(clippy::float_cmp)] // exact results on exactly representable inputs are the point
 mod tests {
@@ -602,6 +711,13 @@ mod tests {
             }
 
             #[test]
+            fn simple_overlap_agrees_on_convex_polygons(a in polygon(), b in polygon()) {
+                let convex = overlap_area(&a, &b).unwrap();
+                let simple = simple_overlap_area(&a, &b).unwrap();
+                prop_assert!((convex - simple).abs() < 1e-9 * (1.0 + convex), "{convex} vs {simple}");
+            }
+
+            #[test]
             fn agrees_with_parry_in_general_position(a in polygon(), b in polygon()) {
                 // Random real coordinates put no vertex on the other polygon's edge lines.
                 let mut expected = Vec::new();
@@ -610,5 +726,55 @@ mod tests {
                 prop_assert!((got - signed_area(&expected)).abs() < 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn simple_overlap_of_convex_polygons_matches_convex_clipping() -> Result<(), GeometryError> {
+        let unit = square(0.0, 0.0, 1.0);
+        for other in [
+            square(0.5, 0.5, 1.0),
+            square(0.25, 0.25, 0.5),
+            square(3.0, 0.0, 1.0),
+        ] {
+            let convex = overlap_area(&unit, &other)?;
+            for b in [other.clone(), reversed(&other)] {
+                assert!((simple_overlap_area(&unit, &b)? - convex).abs() < 1e-12);
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn simple_overlap_of_non_convex_polygons() -> Result<(), GeometryError> {
+        // A U (a 3x2 block without its middle top unit square) against a bar across its arms.
+        let u = pts(&[
+            (0.0, 0.0),
+            (3.0, 0.0),
+            (3.0, 2.0),
+            (2.0, 2.0),
+            (2.0, 1.0),
+            (1.0, 1.0),
+            (1.0, 2.0),
+            (0.0, 2.0),
+        ]);
+        let bar = pts(&[(-1.0, 1.5), (4.0, 1.5), (4.0, 1.75), (-1.0, 1.75)]);
+        assert!((simple_overlap_area(&u, &bar)? - 0.5).abs() < 1e-12);
+        assert!((simple_overlap_area(&u, &u)? - 5.0).abs() < 1e-12);
+        assert!((simple_overlap_area(&reversed(&u), &u)? - 5.0).abs() < 1e-12);
+        Ok(())
+    }
+
+    #[test]
+    fn self_intersecting_polygons_are_refused() {
+        let bowtie = pts(&[(0.0, 0.0), (1.0, 1.0), (1.0, 0.0), (0.0, 1.0)]);
+        let unit = square(0.0, 0.0, 1.0);
+        assert!(matches!(
+            simple_overlap_area(&unit, &bowtie),
+            Err(GeometryError::InvalidPolygon {
+                polygon: PolygonName::B,
+                problem: PolygonProblem::SelfIntersecting(0, 2)
+            })
+        ));
+        assert!(simple_overlap_area(&unit[..2], &unit).is_err());
     }
 }

@@ -1,7 +1,9 @@
-//! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `overlap_area`, `overlap_areas`.
+//! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `undistort_pixels`,
+//! `distort_pixels`, `overlap_area`, `overlap_areas`, `simple_overlap_area`.
 
 use gtslam_geometry::{
-    footprint, overlap_area, overlap_areas, FloorCamera, GeometryError, PolygonName, ProjectionMode,
+    footprint, overlap_area, overlap_areas, simple_overlap_area, Distortion, FloorCamera,
+    GeometryError, Intrinsics, Lens, LensModel, PolygonName, ProjectionMode,
 };
 use nalgebra::Point2;
 use numpy::ndarray::Array2;
@@ -76,6 +78,60 @@ fn footprint_py<'py>(
     Ok(points_array(py, &corners))
 }
 
+/// Checks `K`, the model name and its coefficients and builds the lens.
+fn lens(k: &Bound<'_, PyAny>, model: &str, coefficients: &Bound<'_, PyAny>) -> PyResult<Lens> {
+    let intrinsics = Intrinsics::new(&convert::matrix3(k, "K")?).into_py_result()?;
+    let model = model.parse::<LensModel>().into_py_result()?;
+    let coefficients = convert::vector_f64(coefficients, "coefficients")?;
+    let distortion = Distortion::new(model, &coefficients).into_py_result()?;
+    Ok(Lens::new(intrinsics, distortion))
+}
+
+#[allow(non_snake_case)]
+#[pyfunction(name = "undistort_pixels")]
+fn undistort_pixels_py<'py>(
+    py: Python<'py>,
+    pixels: &Bound<'py, PyAny>,
+    K: &Bound<'py, PyAny>,
+    model: &str,
+    coefficients: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pixels = convert::points(pixels, "pixels")?;
+    let lens = lens(K, model, coefficients)?;
+    let ideal = py
+        .detach(|| lens.undistort_pixels(&pixels))
+        .into_py_result()?;
+    Ok(points_array(py, &ideal))
+}
+
+#[allow(non_snake_case)]
+#[pyfunction(name = "distort_pixels")]
+fn distort_pixels_py<'py>(
+    py: Python<'py>,
+    pixels: &Bound<'py, PyAny>,
+    K: &Bound<'py, PyAny>,
+    model: &str,
+    coefficients: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let pixels = convert::points(pixels, "pixels")?;
+    let lens = lens(K, model, coefficients)?;
+    let observed = py
+        .detach(|| lens.distort_pixels(&pixels))
+        .into_py_result()?;
+    Ok(points_array(py, &observed))
+}
+
+#[pyfunction(name = "simple_overlap_area")]
+fn simple_overlap_area_py(
+    py: Python<'_>,
+    poly_a: &Bound<'_, PyAny>,
+    poly_b: &Bound<'_, PyAny>,
+) -> PyResult<f64> {
+    let a = convert::points(poly_a, "poly_a")?;
+    let b = convert::points(poly_b, "poly_b")?;
+    py.detach(|| simple_overlap_area(&a, &b)).into_py_result()
+}
+
 #[pyfunction(name = "overlap_area")]
 fn overlap_area_py(poly_a: &Bound<'_, PyAny>, poly_b: &Bound<'_, PyAny>) -> PyResult<f64> {
     let a = convert::points(poly_a, "poly_a")?;
@@ -122,5 +178,8 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(footprint_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_area_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_areas_py, m)?)?;
+    m.add_function(wrap_pyfunction!(simple_overlap_area_py, m)?)?;
+    m.add_function(wrap_pyfunction!(undistort_pixels_py, m)?)?;
+    m.add_function(wrap_pyfunction!(distort_pixels_py, m)?)?;
     Ok(())
 }
