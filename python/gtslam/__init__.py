@@ -23,7 +23,14 @@ from gtslam.errors import (
     OutputError,
 )
 from gtslam.estimate import RobustEstimate, estimate_transform
-from gtslam.geometry import footprint, ground_points, overlap_area, overlap_areas
+from gtslam.geometry import (
+    footprint,
+    ground_points,
+    overlap_area,
+    overlap_areas,
+    simple_overlap_area,
+)
+from gtslam.lens import Distortion
 from gtslam.place import FormatError, PlaceDatabase, Vocabulary
 from gtslam.texture import (
     HistogramAccumulator,
@@ -69,6 +76,7 @@ __all__ = [
     "ConfigError",
     "Dataset",
     "DatasetError",
+    "Distortion",
     "EstimationError",
     "Features",
     "FetchError",
@@ -100,4 +108,5 @@ __all__ = [
     "match_features",
     "overlap_area",
     "overlap_areas",
+    "simple_overlap_area",
 ]

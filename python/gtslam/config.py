@@ -136,12 +136,17 @@ def _flag(where: str, value: object) -> None:
 @dataclass(frozen=True, slots=True)
 class GroundConfig:
     """Projection of keypoints to the floor: ``"exact"`` ray-plane intersection or the
-    authors' ``"paper"`` depth = camera-height approximation (docs/method.md §2)."""
+    authors' ``"paper"`` depth = camera-height approximation (docs/method.md §2); and, for a
+    camera with lens distortion, whether the gray image is rectified before ORB (``undistort
+    = "image"``) or ORB's keypoints are undistorted (``"keypoints"``: cheaper, less accurate;
+    :mod:`gtslam.rectify`)."""
 
     projection: Literal["exact", "paper"] = "exact"
+    undistort: Literal["image", "keypoints"] = "image"
 
     def __post_init__(self) -> None:
         _choice("ground.projection", self.projection, ("exact", "paper"))
+        _choice("ground.undistort", self.undistort, ("image", "keypoints"))
 
 
 @dataclass(frozen=True, slots=True)

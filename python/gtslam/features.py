@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from gtslam.errors import ConfigError
 from gtslam.imagefile import MAX_IMAGE_PIXELS
 from gtslam.imaging import to_gray
+from gtslam.rectify import feature_camera, rectified
 
 if TYPE_CHECKING:
     from gtslam.camera import Camera
@@ -231,6 +232,7 @@ def extract_features(
     camera: Camera,
     orb: OrbConfig = PAPER_ORB,
     mode: Literal["exact", "paper"] = "exact",
+    undistort: Literal["image", "keypoints"] = "image",
 ) -> Features:
     """Detect ORB keypoints in an image and project them to the floor.
 
@@ -246,6 +248,10 @@ def extract_features(
     mode : {"exact", "paper"}
         Floor projection: exact ray-plane intersection, or the authors' depth = camera-height
         approximation (see :func:`gtslam.geometry.ground_points`).
+    undistort : {"image", "keypoints"}
+        Through a distorted lens: rectify the image before ORB (the keypoints are then pixels
+        of the ideal image) or undistort the keypoints found in the raw image
+        (:mod:`gtslam.rectify`). Ignored for a rectified camera.
 
     Returns
     -------
@@ -263,6 +269,9 @@ def extract_features(
         ``orb``'s pyramid does not fit the image (:meth:`OrbConfig.pyramid_problem`).
     """
     gray = camera_gray(image, camera)
+    view = feature_camera(camera, undistort)
+    if view is not camera:
+        gray = rectified(gray, camera)
     problem = orb.pyramid_problem(camera.width, camera.height)
     if problem is not None:
         raise ConfigError(problem)
@@ -271,7 +280,7 @@ def extract_features(
     pixels = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float64).reshape(-1, 2)
     if descriptors is None:
         descriptors = np.empty((0, 32), dtype=np.uint8)
-    points = camera.ground_points(pixels, mode)
+    points = view.ground_points(pixels, mode)
     return Features(
         points_m=_read_only(np.ascontiguousarray(points, dtype=np.float64)),
         descriptors=_read_only(np.ascontiguousarray(descriptors, dtype=np.uint8)),

@@ -21,7 +21,14 @@ from numpy.typing import NDArray
 from gtslam import _core
 from gtslam._arrays import as_float64
 
-__all__ = ["footprint", "ground_points", "overlap_area", "overlap_areas"]
+__all__ = [
+    "footprint",
+    "ground_points",
+    "overlap_area",
+    "overlap_areas",
+    "signed_area",
+    "simple_overlap_area",
+]
 
 Mode = Literal["exact", "paper"]
 
@@ -165,3 +172,39 @@ def overlap_areas(poly: Any, polys: Any) -> NDArray[np.float64]:
         (``polys[k]``).
     """
     return _core.overlap_areas(as_float64(poly, "poly"), as_float64(polys, "polys"))
+
+
+def simple_overlap_area(poly_a: Any, poly_b: Any) -> float:
+    """Area of the intersection of two simple polygons, convex or not (e.g. the floor outlines
+    of distorted images, :meth:`gtslam.camera.Camera.outline`).
+
+    Exact: each polygon's indicator is the signed sum of its fan triangles, and the triangles
+    are clipped pairwise, so the cost grows with the product of the vertex counts (use
+    :func:`overlap_area` for convex polygons).
+
+    Parameters
+    ----------
+    poly_a, poly_b
+        ``(M, 2)`` float64 vertices in boundary order, either orientation,
+        ``3 <= M <= 1024``, finite; the boundary must not cross or touch itself.
+
+    Returns
+    -------
+    float
+        The area in the square of the input unit; 0.0 for disjoint or touching polygons.
+
+    Raises
+    ------
+    TypeError
+        If a polygon is not a real-valued array.
+    ValueError
+        For a wrong shape, fewer than 3 or more than 1024 vertices, non-finite coordinates or
+        a self-intersecting boundary (naming the two edges that meet).
+    """
+    return _core.simple_overlap_area(as_float64(poly_a, "poly_a"), as_float64(poly_b, "poly_b"))
+
+
+def signed_area(polygon: NDArray[np.float64]) -> float:
+    """Signed area of a polygon's ``(M, 2)`` vertices (shoelace), positive counter-clockwise."""
+    x, y = polygon[:, 0], polygon[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))

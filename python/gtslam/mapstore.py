@@ -83,6 +83,7 @@ from gtslam.config import Config, Kernel
 from gtslam.errors import GtslamError, MapError
 from gtslam.features import Features
 from gtslam.files import FileLock, file_kind, new_file_mode, sync_folder
+from gtslam.lens import Distortion
 from gtslam.photometric import Thumbnail
 from gtslam.place import BowVector, Vocabulary
 from gtslam.records import (
@@ -213,6 +214,12 @@ def _camera_json(camera: Camera) -> str:
             "T_RC": camera.T_RC.tolist(),
             "width": camera.width,
             "height": camera.height,
+            "distortion": None
+            if camera.distortion is None
+            else {
+                "model": camera.distortion.model,
+                "coefficients": list(camera.distortion.coefficients),
+            },
         }
     )
 
@@ -434,11 +441,13 @@ class MapStore:
             document.setdefault("session", {}).setdefault("live_frames", "none")
             config = Config.from_dict(document)
             data = json.loads(meta["camera"])
+            lens = data.get("distortion")  # maps written before lenses were known have none
             camera = Camera(
                 np.array(data["K"], dtype=np.float64),
                 np.array(data["T_RC"], dtype=np.float64),
                 int(data["width"]),
                 int(data["height"]),
+                None if lens is None else Distortion(lens["model"], tuple(lens["coefficients"])),
             )
             vocabulary = meta.get("vocabulary")
             return config, camera, None if vocabulary is None else Vocabulary.from_bytes(vocabulary)

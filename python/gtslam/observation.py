@@ -12,8 +12,9 @@ from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError
 from gtslam.features import camera_gray, extract_features
-from gtslam.photometric import thumbnail
+from gtslam.photometric import IdealThumbnails
 from gtslam.records import Observation
+from gtslam.rectify import feature_camera, rectified
 
 __all__ = ["Observer"]
 
@@ -24,11 +25,15 @@ class Observer:
     def __init__(self, config: Config, camera: Camera) -> None:
         self._config = config
         self._camera = camera
+        # Features are found in this camera's pixels: the ideal image when images are
+        # rectified, else the raw one (gtslam.rectify).
+        self._view = feature_camera(camera, config.ground.undistort)
+        self._thumbnails = IdealThumbnails(self._view)
         # What an Observation depends on: only one made with equal settings may be inserted.
         self._key = (
             config.method,
             config.orb,
-            config.ground.projection,
+            config.ground,
             config.checks.enabled,
             camera,
         )
@@ -41,13 +46,16 @@ class Observer:
         try:
             signal.check(image_bgr)
             gray = camera_gray(image_bgr, self._camera)  # converted once, for ORB and thumbnail
+            if self._view is not self._camera:
+                gray = rectified(gray, self._camera)
+            ground = self._config.ground
             features = extract_features(
-                gray, self._camera, self._config.orb, self._config.ground.projection
+                gray, self._view, self._config.orb, ground.projection, ground.undistort
             )
         except ValueError as error:
             raise FrameError(str(error)) from error
         counts, gray_png = signal.observe(image_bgr)
-        small = thumbnail(gray) if self._config.checks.enabled else None
+        small = self._thumbnails(gray) if self._config.checks.enabled else None
         return Observation(features, counts, gray_png, perf_counter() - start, self._key, small)
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:

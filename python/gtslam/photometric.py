@@ -31,6 +31,7 @@ __all__ = [
     "MIN_OVERLAP_FRACTION",
     "THUMBNAIL_BYTES",
     "Agreement",
+    "IdealThumbnails",
     "Thumbnail",
     "photometric_agreement",
     "thumbnail",
@@ -115,6 +116,43 @@ def thumbnail(image: NDArray[np.uint8], max_bytes: int = THUMBNAIL_BYTES) -> Thu
     small = np.asarray(cv2.resize(cropped, (cols, rows), interpolation=cv2.INTER_AREA), np.uint8)
     small.setflags(write=False)
     return Thumbnail(small, factor)
+
+
+class IdealThumbnails:
+    """Thumbnails in the geometry of ``camera``'s ideal pinhole image (same ``K``).
+
+    For a rectified camera this is :func:`thumbnail`; through a distorted lens each thumbnail
+    pixel is resampled (bilinearly, from the thumbnail of the observed image) at the point the
+    lens moved it to, so :func:`warp_thumbnail`'s floor homography holds across the image.
+    Ideal pixels the lens never saw (outside the observed image) are 0.
+    """
+
+    def __init__(self, camera: Camera, max_bytes: int = THUMBNAIL_BYTES) -> None:
+        self._max_bytes = max_bytes
+        self._maps: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+        if camera.distortion is None:
+            return
+        factor = thumbnail_factor(camera.width, camera.height, max_bytes)
+        rows, cols = camera.height // factor, camera.width // factor
+        column, row = np.meshgrid(np.arange(cols), np.arange(rows))
+        centres = factor * np.column_stack([column.ravel(), row.ravel()]) + (factor - 1) / 2
+        observed = (camera.distortion.distort(centres, camera.K) - (factor - 1) / 2) / factor
+        self._maps = (
+            observed[:, 0].reshape(rows, cols).astype(np.float32),
+            observed[:, 1].reshape(rows, cols).astype(np.float32),
+        )
+
+    def __call__(self, image: NDArray[np.uint8]) -> Thumbnail:
+        """The ideal-geometry thumbnail of a gray or BGR uint8 image of the camera's size."""
+        small = thumbnail(image, self._max_bytes)
+        if self._maps is None:
+            return small
+        ideal = cv2.remap(
+            small.pixels, *self._maps, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+        )
+        pixels = np.asarray(ideal, np.uint8)
+        pixels.setflags(write=False)
+        return Thumbnail(pixels, small.factor)
 
 
 def thumbnail_b_from_a(

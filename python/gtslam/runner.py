@@ -221,7 +221,11 @@ def dataset_vocabulary(
     )
     descriptors = [
         extract_features(
-            frame.image(), dataset.camera, config.orb, config.ground.projection
+            frame.image(),
+            dataset.camera,
+            config.orb,
+            config.ground.projection,
+            config.ground.undistort,
         ).descriptors
         for frame in tqdm(first, desc="vocabulary", unit="image", disable=not progress)
     ]

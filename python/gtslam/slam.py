@@ -38,6 +38,7 @@ from gtslam.records import (
     Observation,
     StageTimes,
 )
+from gtslam.rectify import feature_camera
 from gtslam.registration import Registrar
 from gtslam.se2 import as_array, pose2
 from gtslam.threads import serialised
@@ -108,7 +109,8 @@ class Slam:
         )
         registrar = Registrar(config, camera)
         self._odometry = Odometry(config, registrar)
-        self._loops = LoopCloser(config, camera.footprint(config.ground.projection), registrar)
+        view = feature_camera(camera, config.ground.undistort)  # what the features cover
+        self._loops = LoopCloser(config, view.footprint(config.ground.projection), registrar)
         self._localizer = Localizer(config, registrar)
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
         self._lock = threading.RLock()

@@ -1,10 +1,11 @@
 """Loop-closure candidates judged by ground truth (docs/method.md §7.3).
 
-A candidate is a true loop when the ground-truth floor footprints of its two frames overlap
-(any positive area); its error compares the estimated pose of the candidate in the current
-frame with the ground-truth one, ``GT_cur⁻¹ ∘ GT_cand``. Confusion matrices count candidates by
-truth (rows: no loop, loop) and decision (columns: rejected, accepted), as scikit-learn's
-``confusion_matrix(labels=[False, True])`` does.
+A candidate is a true loop when the ground-truth floor outlines of its two frames overlap
+(any positive area; the exact outline, non-convex through a distorted lens); its error compares
+the estimated pose of the candidate in the current frame with the ground-truth one,
+``GT_cur⁻¹ ∘ GT_cand``. Confusion matrices count candidates by truth (rows: no loop, loop) and
+decision (columns: rejected, accepted), as scikit-learn's ``confusion_matrix(labels=[False,
+True])`` does.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from numpy.typing import NDArray
 from gtslam._deprecation import alias_getattr
 from gtslam.camera import Camera
 from gtslam.evaluation.rundata import Columns
-from gtslam.geometry import overlap_area
+from gtslam.geometry import overlap_area, simple_overlap_area
 from gtslam.loop_closing import covariance_gate
 from gtslam.runner import LOOP_COLUMNS, write_csv
 from gtslam.se2 import between, transform_points
@@ -42,9 +43,11 @@ Poses = Mapping[int, NDArray[np.float64]]
 
 def label_loops(loops: Columns, truth: Poses, camera: Camera) -> Columns:
     """``loops`` plus :data:`LABEL_COLUMNS`: the ground-truth overlap [m²] of the two frames'
-    exact footprints, whether it is positive, and the estimate's position [m] and heading
-    [deg] error (NaN for candidates rejected before estimation)."""
-    footprint = camera.footprint("exact")
+    exact floor outlines (:meth:`Camera.outline`, the four corners of a rectified image),
+    whether it is positive, and the estimate's position [m] and heading [deg] error (NaN for
+    candidates rejected before estimation)."""
+    outline = camera.outline("exact")
+    overlap_of = overlap_area if camera.distortion is None else simple_overlap_area
     count = len(loops["session"])
     overlap = np.zeros(count)
     err_m = np.full(count, math.nan)
@@ -52,8 +55,8 @@ def label_loops(loops: Columns, truth: Poses, camera: Camera) -> Columns:
     for row in range(count):
         current = truth[int(loops["session"][row])][int(loops["frame"][row])]
         candidate = truth[int(loops["cand_session"][row])][int(loops["cand_frame"][row])]
-        overlap[row] = overlap_area(
-            transform_points(current, footprint), transform_points(candidate, footprint)
+        overlap[row] = overlap_of(
+            transform_points(current, outline), transform_points(candidate, outline)
         )
         estimate = np.array([loops[k][row] for k in ("x", "y", "theta")])
         if np.isfinite(estimate).all():

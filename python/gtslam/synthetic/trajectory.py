@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from gtslam._deprecation import alias_getattr
 from gtslam.camera import Camera
-from gtslam.geometry import overlap_areas
+from gtslam.geometry import overlap_areas, signed_area
 from gtslam.se2 import transform_polygons
 
 #: Spacing of the dense route samples [m].
@@ -109,7 +109,7 @@ def _walk(
     """Step along ``route`` until the footprints overlap by a target fraction, turning by at
     most ``max_turn_deg`` per step (in tight turns the heading lags the route's, then catches
     up)."""
-    area = _polygon_area(footprint)
+    area = abs(signed_area(footprint))
     max_turn = math.radians(style.max_turn_deg)
     reach = round(style.max_step_m / SAMPLE_M)
     index, pose = 0, route[0]
@@ -263,12 +263,6 @@ def _fillet(points: NDArray[np.float64], radius_m: float) -> NDArray[np.float64]
         out.extend(arc)
     out.append(points[-1])
     return np.array(out)
-
-
-def _polygon_area(polygon: NDArray[np.float64]) -> float:
-    """Area of a simple polygon (shoelace formula)."""
-    x, y = polygon[:, 0], polygon[:, 1]
-    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
 
 
 __getattr__ = alias_getattr(

@@ -1,0 +1,62 @@
+"""Images of a distorted lens resampled to the ideal pinhole image with the same ``K`` and size.
+
+ORB run on a distorted image localises a floor point inconsistently from frame to frame: the lens
+changes the local scale and shape of its neighbourhood as it crosses the image, so the point is
+found at other pyramid levels and with another sub-pixel bias. Measured on ``small-distorted``
+(seed 1, consecutive frames, ground-truth steps): median step error 0.25 mm with keypoints
+undistorted after detection, 0.134 mm with the image rectified first, 0.138 mm for the same
+floor seen through a rectified camera. ``ground.undistort = "image"`` (the default) therefore
+rectifies the gray image before ORB; ``"keypoints"`` detects on the raw image and undistorts
+the keypoints (cheaper, less accurate). Rectifying keeps ``K``: the ideal image is the centre of
+the lens's view (barrel distortion shows more floor at the edges than the ideal image holds).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from functools import lru_cache
+from typing import Literal
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from gtslam.camera import Camera
+from gtslam.lens import Distortion
+
+__all__ = ["UNDISTORT_MODES", "UndistortMode", "feature_camera", "rectified"]
+
+UndistortMode = Literal["image", "keypoints"]
+#: Where lens distortion is removed: from the image before ORB, or from ORB's keypoints.
+UNDISTORT_MODES: tuple[UndistortMode, ...] = ("image", "keypoints")
+
+
+def feature_camera(camera: Camera, undistort: UndistortMode) -> Camera:
+    """The camera whose pixels the features are detected in: the ideal pinhole camera (same
+    ``K``, no distortion) when images are rectified, else ``camera``."""
+    if camera.distortion is None or undistort == "keypoints":
+        return camera
+    return replace(camera, distortion=None)
+
+
+def rectified(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
+    """``camera``'s gray image resampled (bilinearly) to its ideal pinhole image; ideal pixels
+    the lens never saw are 0. ``gray`` itself for a rectified camera."""
+    if camera.distortion is None:
+        return gray
+    maps = _maps(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+    return np.asarray(cv2.remap(gray, maps[0], maps[1], cv2.INTER_LINEAR), np.uint8)
+
+
+@lru_cache(maxsize=8)
+def _maps(
+    K_bytes: bytes, width: int, height: int, distortion: Distortion
+) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
+    """``cv2.remap``'s fixed-point maps from ideal pixels to observed ones."""
+    K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
+    map_u = observed[:, 0].reshape(height, width).astype(np.float32)
+    map_v = observed[:, 1].reshape(height, width).astype(np.float32)
+    fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
+    return np.asarray(fixed), np.asarray(fraction)
