@@ -12,7 +12,17 @@ log = logging.getLogger(__name__)
 #: The presets of :data:`gtslam.synthetic.PRESET_NAMES` and the floor styles of
 #: :data:`gtslam.synthetic.floor.FLOOR_STYLES`, listed here so that building the parser does not
 #: import OpenCV (a test checks that they agree).
-PRESET_CHOICES = ("tiny", "small", "small-printed", "tiny-aliased", "small-aliased", "paper")
+PRESET_CHOICES = (
+    "tiny",
+    "small",
+    "small-printed",
+    "tiny-aliased",
+    "small-aliased",
+    "tiny-distorted",
+    "small-distorted",
+    "small-fisheye",
+    "paper",
+)
 FLOOR_CHOICES = ("carpet", "gravel", "grass", "aliased")
 
 
@@ -29,8 +39,10 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
             "frames), small-printed (small, with look-alike printed tape laid before the last "
             "session), tiny-aliased and small-aliased (320x180, 2 x 12 frames; 1266x711, 3 x 50 "
             "frames: a floor that repeats, quilted stone stamps and printed tiles, and a few "
-            "steps of about 20 % overlap), paper (1266x711, 5 sessions of 225-249 frames on a "
-            "5 m x 4 m floor)."
+            "steps of about 20 % overlap), tiny-distorted, small-distorted and small-fisheye "
+            "(the tiny and small floors through a wide lens that is not rectified: barrel "
+            "distortion k1 = -0.3, or a fisheye; camera_distortion.txt says which), paper "
+            "(1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
         ),
     )
     parser.add_argument("out", metavar="OUT", help="directory to write")
@@ -46,6 +58,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         help="floor: the procedural carpet (the presets' default), a photo quilted from "
         "scikit-image's CC0 gravel or grass (repetitive: a hard case for place recognition), "
         "or the aliased floor of the *-aliased presets",
+    )
+    parser.add_argument(
+        "--rectified",
+        action="store_true",
+        help="render a distorted preset through the rectified pinhole camera with the same K, "
+        "along the same paths on the same floor (the set without distortion, for comparisons)",
     )
     parser.add_argument(
         "--overwrite",
@@ -68,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
         seed=args.seed,
         overwrite=args.overwrite,
         progress=not args.no_progress,
+        rectified=args.rectified,
         floor=args.floor,
     )
     echo(dataset.summary())

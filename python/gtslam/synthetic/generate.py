@@ -30,11 +30,16 @@ class Scene:
     the dust on the lens, so the same preset and seed give the same bytes. The floor is
     generated on first use. Sessions must be rendered in order (each one's changes are painted
     onto the floor in place).
+
+    ``rectified`` renders through the rectified pinhole camera with the preset's ``K`` (no
+    distortion) while the paths stay those planned for the preset's lens: the same set without
+    distortion, for comparisons.
     """
 
-    def __init__(self, preset: Preset, seed: int) -> None:
+    def __init__(self, preset: Preset, seed: int, rectified: bool = False) -> None:
         self.preset = preset
-        self.camera = preset.rig.camera()
+        lens_camera = preset.rig.camera()
+        self.camera = replace(lens_camera, distortion=None) if rectified else lens_camera
         streams = np.random.SeedSequence(seed).spawn(5)
         floor_seed, path_seed, change_seed, frame_seed, lens_seed = streams
         self._floor_seed = floor_seed
@@ -45,7 +50,7 @@ class Scene:
         self.bounds_m = floor_bounds(*preset.floor_m, preset.texel_m)
         sessions = len(preset.frames)
         self.paths = plan_sessions(
-            self.camera,
+            lens_camera,
             self.bounds_m,
             preset.frames,
             [np.random.default_rng(s) for s in path_seed.spawn(sessions)],
@@ -60,7 +65,7 @@ class Scene:
         ceiling = (
             None
             if preset.ceiling is None
-            else CeilingMap(preset.ceiling, self.camera, self.bounds_m)
+            else CeilingMap(preset.ceiling, lens_camera, self.bounds_m)
         )
         self.renderer = Renderer(
             self.camera,
@@ -105,6 +110,7 @@ def generate_dataset(
     overwrite: bool = False,
     progress: bool = True,
     floor: str | None = None,
+    rectified: bool = False,
 ) -> Dataset:
     """Render the synthetic multi-session dataset ``preset`` into directory ``dest``.
 
@@ -129,6 +135,10 @@ def generate_dataset(
     floor
         Replace the preset's floor style (``"carpet"``, a quilted photo: ``"gravel"``,
         ``"grass"``, or ``"aliased"``; see :func:`~gtslam.synthetic.floor.make_floor`).
+    rectified
+        Render a preset with a distorted lens (``"small-distorted"``, ``"small-fisheye"``,
+        ``"tiny-distorted"``) through the rectified pinhole camera with the same ``K``, along
+        the same paths on the same floor: the set without distortion (see :class:`Scene`).
 
     Returns
     -------
@@ -140,7 +150,7 @@ def generate_dataset(
     chosen = PRESETS[preset]
     if floor is not None:
         chosen = replace(chosen, floor_style=floor)
-    scene = Scene(chosen, seed)
+    scene = Scene(chosen, seed, rectified)
     with tqdm(
         total=sum(scene.preset.frames), disable=not progress, unit="frame", desc=f"synth {preset}"
     ) as bar:

@@ -1,11 +1,14 @@
 """Named dataset presets: ``tiny`` for unit tests, ``small`` for end-to-end runs,
-``small-printed`` (look-alike printed tape in the last session), ``paper``, and the hard
-``small-aliased`` / ``tiny-aliased`` (a floor that repeats, and steps of little overlap)."""
+``small-printed`` (look-alike printed tape in the last session), ``paper``, the hard
+``small-aliased`` / ``tiny-aliased`` (a floor that repeats, and steps of little overlap), and
+``small-distorted`` / ``small-fisheye`` / ``tiny-distorted`` (the small and tiny floors through
+a wide lens that is not rectified)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from gtslam.lens import Distortion
 from gtslam.synthetic.changes import PRINTED_TAPES, TAPES, TapeStyle
 from gtslam.synthetic.floor import FLOOR_STYLES
 from gtslam.synthetic.glare import Ceiling
@@ -65,6 +68,13 @@ TINY_RIG = replace(
     PAPER_RIG, width=320, height=180, focal_px=(232.2, 232.5), principal_offset_px=(0.3, -0.5)
 )
 
+#: A wide lens that is not rectified: the paper's camera with strong barrel distortion (k1 = -0.3,
+#: k2 = 0.1 keeps it one to one over the whole image) and a little decentring. It sees about 55 %
+#: more floor than the rectified camera with the same K, whose corners it pulls in by 19 %.
+WIDE_LENS = Distortion("pinhole", (-0.3, 0.1, 0.0005, -0.0003))
+#: A fisheye (equidistant) lens on the paper's camera: about 45° off axis at the corners.
+FISHEYE_LENS = Distortion("fisheye", (0.03, -0.01, 0.002, -0.0005))
+
 #: The aliased presets' driving: steps leave 30-45 % footprint overlap as usual, and about one
 #: in sixteen leaves only 17-23 % (the longest step allowed grows to fit it).
 ALIASED_PATH = PathStyle(low_overlap=(0.17, 0.23), low_overlap_probability=0.06, max_step_m=0.5)
@@ -106,6 +116,21 @@ PRESETS = {
         floor_style="aliased",
         path=ALIASED_PATH,
         tape=ALIASED_TAPE,
+    ),
+    # The small and tiny floors through lenses that are not rectified: what a robot's own
+    # camera gives before calibration is applied (issue 17).
+    "tiny-distorted": Preset(
+        replace(TINY_RIG, distortion=WIDE_LENS), (3.2, 2.8), 0.002, (12, 12), (0.0, 0.4)
+    ),
+    "small-distorted": Preset(
+        replace(PAPER_RIG, distortion=WIDE_LENS), (3.6, 3.0), 0.0007, (40, 40, 40), (0.0, 0.4, 0.75)
+    ),
+    "small-fisheye": Preset(
+        replace(PAPER_RIG, distortion=FISHEYE_LENS),
+        (3.6, 3.0),
+        0.0007,
+        (40, 40, 40),
+        (0.0, 0.4, 0.75),
     ),
     "paper": Preset(
         PAPER_RIG, (5.04, 4.06), 0.0007, (236, 249, 225, 241, 230), (0.0, 0.2, 0.4, 0.6, 0.8)

@@ -5,7 +5,9 @@ image are related by a homography built from ``K`` and ``T_RC`` (docs/method.md 
 ``(X, Y, 0)`` -> robot frame (inverse robot pose) -> camera body frame (``T_RC⁻¹``) -> optical
 frame (``R_COᵀ``) -> pixels (``K``). The floor is sampled on a grid finer than its texels and
 box-filtered down to the sensor's pixels (anti-aliasing), then blurred by the optics, vignetted,
-exposed with a per-frame jitter and given sensor noise.
+exposed with a per-frame jitter and given sensor noise. Through a distorted lens each sample
+looks up the floor at its undistorted (ideal) pixel, so straight floor lines bend as the lens
+bends them.
 """
 
 from __future__ import annotations
@@ -85,12 +87,8 @@ class Renderer:
         self.camera = camera
         self.ceiling = ceiling
         self.supersample = max(1, math.ceil(SAMPLES_PER_TEXEL * _ground_pixel_m(camera) / texel_m))
-        ss = self.supersample
-        # Sample (U, V) of the fine grid lies at pixel ((U - (ss - 1) / 2) / ss, ...): the mean of
-        # the ss x ss samples a pixel averages is the pixel's centre.
-        self._pixel_from_sample = np.array(
-            [[1 / ss, 0.0, -(ss - 1) / (2 * ss)], [0.0, 1 / ss, -(ss - 1) / (2 * ss)], [0, 0, 1]]
-        )
+        self._fine = _Sampler(camera, self.supersample)
+        self._pixels = _Sampler(camera, 1)
         if photometry is None:
             self._sensor = None
         else:
@@ -111,9 +109,7 @@ class Renderer:
         camera, ss = self.camera, self.supersample
         size = (camera.width, camera.height)
         texel_from_pixel = floor.texel_from_world() @ np.linalg.inv(pixel_from_world(camera, pose))
-        samples = _warp(
-            floor.texels, texel_from_pixel @ self._pixel_from_sample, (size[0] * ss, size[1] * ss)
-        )
+        samples = self._fine.sample(floor.texels, texel_from_pixel)
         if ss > 1:
             samples = cv2.resize(samples, size, interpolation=cv2.INTER_AREA)
         image = np.asarray(samples, np.uint8)
@@ -123,14 +119,13 @@ class Renderer:
             raise ValueError("rendering with photometry needs an rng for exposure and noise")
         signal = image.astype(np.float32)
         if self.ceiling is not None:
-            gloss = _warp(floor.gloss, texel_from_pixel, size)
+            gloss = self._pixels.sample(floor.gloss, texel_from_pixel)
             if gloss.any():
                 ceiling_height = self.ceiling.ceiling.height_m
-                light = _warp(
+                light = self._pixels.sample(
                     self.ceiling.radiance,
                     self.ceiling.map_from_world()
                     @ np.linalg.inv(pixel_from_world(camera, pose, -ceiling_height)),
-                    size,
                 )
                 light *= gloss
                 glare = self._sensor.photometry.glare / 255
@@ -166,31 +161,65 @@ class _Sensor:
         return np.asarray(cv2.convertScaleAbs(signal), np.uint8)
 
 
-def _warp(
-    source: NDArray[np.uint8] | NDArray[np.float32],
-    source_from_target: NDArray[np.float64],
-    size: tuple[int, int],
-) -> NDArray[Any]:
-    """Sample ``source`` at ``source_from_target`` (a homography) of every target pixel."""
-    warped = cv2.warpPerspective(
-        source,
-        source_from_target,
-        size,
-        flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-        borderMode=cv2.BORDER_CONSTANT,
-    )
-    return np.asarray(warped)
+class _Sampler:
+    """Samples a source image at every point of a grid of ``supersample`` x ``supersample``
+    samples per pixel of ``camera``'s image, given the homography from the ideal (undistorted)
+    image's pixels to the source's.
+
+    Sample ``(U, V)`` lies at pixel ``((U - (ss - 1) / 2) / ss, ...)``: the mean of the ss x ss
+    samples a pixel averages is the pixel's centre. Without distortion one perspective warp does
+    it; with distortion the samples' ideal pixels are found once and each call maps them.
+    """
+
+    def __init__(self, camera: Camera, supersample: int) -> None:
+        ss = supersample
+        self.size = (camera.width * ss, camera.height * ss)
+        self.pixel_from_sample = np.array(
+            [[1 / ss, 0.0, -(ss - 1) / (2 * ss)], [0.0, 1 / ss, -(ss - 1) / (2 * ss)], [0, 0, 1]]
+        )
+        self.ideal: tuple[NDArray[np.float32], NDArray[np.float32]] | None = None
+        if camera.distortion is not None:
+            u, v = np.meshgrid(np.arange(self.size[0]), np.arange(self.size[1]))
+            observed = _apply(self.pixel_from_sample, np.column_stack([u.ravel(), v.ravel()]))
+            ideal = camera.undistort(observed).astype(np.float32)
+            self.ideal = (
+                ideal[:, 0].reshape(self.size[::-1]),
+                ideal[:, 1].reshape(self.size[::-1]),
+            )
+
+    def sample(
+        self,
+        source: NDArray[np.uint8] | NDArray[np.float32],
+        source_from_ideal: NDArray[np.float64],
+    ) -> NDArray[Any]:
+        """``source`` bilinearly sampled at every grid point (0 outside it)."""
+        if self.ideal is None:
+            warped = cv2.warpPerspective(
+                source,
+                source_from_ideal @ self.pixel_from_sample,
+                self.size,
+                flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                borderMode=cv2.BORDER_CONSTANT,
+            )
+            return np.asarray(warped)
+        h = source_from_ideal.astype(np.float32)
+        u, v = self.ideal
+        w = h[2, 0] * u + h[2, 1] * v + h[2, 2]
+        map_u = (h[0, 0] * u + h[0, 1] * v + h[0, 2]) / w
+        map_v = (h[1, 0] * u + h[1, 1] * v + h[1, 2]) / w
+        remapped = cv2.remap(source, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+        return np.asarray(remapped)
 
 
 def _ground_pixel_m(camera: Camera) -> float:
-    """The largest floor distance between neighbouring pixels anywhere in the image [m]."""
-    world_from_pixel = np.asarray(np.linalg.inv(pixel_from_world(camera, (0.0, 0.0, 0.0))))
+    """The largest floor distance between neighbouring pixels at the image corners [m] (through
+    the lens: a distorted image's pixels see the most floor there)."""
     w, h = camera.width - 1, camera.height - 1
     corners = np.array([[0, 0], [w, 0], [0, h], [w, h]], np.float64)
     largest = 0.0
-    at_corners = _apply(world_from_pixel, corners)
+    at_corners = camera.ground_points(corners)
     for step in ((1.0, 0.0), (0.0, 1.0)):
-        beside = _apply(world_from_pixel, corners + np.array(step))
+        beside = camera.ground_points(corners + np.array(step))
         largest = max(largest, float(np.linalg.norm(beside - at_corners, axis=1).max()))
     return largest
 

@@ -1,4 +1,5 @@
-"""The robot's downward-facing camera rig: intrinsics and a slightly tilted mounting."""
+"""The robot's downward-facing camera rig: intrinsics, lens distortion and a slightly tilted
+mounting."""
 
 from __future__ import annotations
 
@@ -6,9 +7,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from gtslam.camera import Camera
+from gtslam.lens import Distortion
+from gtslam.rotations import rot_x, rot_y, rot_z
 
 
 @dataclass(frozen=True, slots=True)
@@ -19,6 +21,7 @@ class Rig:
     image centre. The camera sits at ``(forward_m, left_m, height_m)`` in the robot frame and
     is tilted from nadir by ``pitch_deg`` (about the robot's y axis; positive looks backwards)
     and ``roll_deg`` (about its x axis), then turned by ``yaw_deg`` about the vertical.
+    ``distortion`` is the lens's (``None``: a rectified pinhole).
     """
 
     width: int
@@ -31,6 +34,7 @@ class Rig:
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
     yaw_deg: float = 0.0
+    distortion: Distortion | None = None
 
     def camera(self) -> Camera:
         """The :class:`gtslam.camera.Camera` (``T_RC`` in the camera body-frame convention)."""
@@ -40,24 +44,9 @@ class Rig:
         K = np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
         T_RC = np.eye(4)
         T_RC[:3, :3] = (
-            _rot_z(math.radians(self.yaw_deg))
-            @ _rot_x(math.radians(self.roll_deg))
-            @ _rot_y(math.pi / 2 + math.radians(self.pitch_deg))
+            rot_z(math.radians(self.yaw_deg))
+            @ rot_x(math.radians(self.roll_deg))
+            @ rot_y(math.pi / 2 + math.radians(self.pitch_deg))
         )
         T_RC[:3, 3] = (self.forward_m, self.left_m, self.height_m)
-        return Camera(K=K, T_RC=T_RC, width=self.width, height=self.height)
-
-
-def _rot_x(angle: float) -> NDArray[np.float64]:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def _rot_y(angle: float) -> NDArray[np.float64]:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def _rot_z(angle: float) -> NDArray[np.float64]:
-    c, s = math.cos(angle), math.sin(angle)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return Camera(K, T_RC, self.width, self.height, self.distortion)
