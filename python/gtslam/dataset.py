@@ -2,7 +2,8 @@
 
 The layout (docs/method.md §1, described in :mod:`gtslam.layout`) is one path file
 ``path{K}_meters.txt`` per session ``K`` listing image paths and robot poses, plus
-``camera_matrix.txt``, ``camera_pose.txt`` and optionally ``vocabulary.bow``. Opening a dataset
+``camera_matrix.txt``, ``camera_pose.txt``, optionally ``camera_distortion.txt`` and
+``vocabulary.bow``. Opening a dataset
 reads and checks every text file and that every image exists, and reads the first image's
 header (its size becomes the dataset's, :mod:`gtslam.imagefile`); images are decoded only when
 :meth:`Frame.image` is called, so a dataset never sits in memory.
@@ -22,39 +23,43 @@ from collections.abc import Collection, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path
-from typing import Literal, overload
+from typing import TYPE_CHECKING, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.camera import R_CO, Camera
+from gtslam.camera import Camera
+
+if TYPE_CHECKING:
+    from gtslam.calibration import Calibration
 from gtslam.errors import DatasetError, printable
 from gtslam.imagefile import NATIVE_KIND, check_pixels, load_image, read_header
 from gtslam.layout import (
+    CAMERA_DISTORTION_FILE,
     CAMERA_MATRIX_FILE,
     CAMERA_POSE_FILE,
     VOCABULARY_FILE,
+    CameraFrame,
     Pose,
     find_path_files,
+    format_distortion,
     format_matrix,
     format_pose,
+    mounting_problem,
     path_file_name,
-    read_matrix,
+    read_distortion,
+    read_intrinsics,
+    read_mounting,
     read_path_file,
-    rigid_problem,
     select_sessions,
 )
+from gtslam.lens import Distortion
 from gtslam.outputs import OutputFolder
 
 __all__ = ["Dataset", "Frame", "Session"]
 
 log = logging.getLogger(__name__)
 
-#: Largest angle [deg] between the optical axis and straight down for which ``T_RC`` counts as
-#: a downward-facing camera in a convention (the two conventions' axes are 90° apart).
-MAX_TILT_DEG = 30.0
-
-CameraFrame = Literal["body", "optical"]
 ImageFormat = Literal["png", "jpg"]
 StrPath = str | PathLike[str]
 
@@ -137,6 +142,7 @@ class Dataset:
         camera_frame: CameraFrame = "body",
         sessions: Collection[int] | None = None,
         allow_outside: bool = False,
+        calibration: Calibration | None = None,
     ) -> Dataset:
         """Open the dataset in directory ``path``.
 
@@ -155,6 +161,11 @@ class Dataset:
         allow_outside
             Read files the dataset names outside its folder (an absolute image path, one that
             climbs out with ``..``, a symbolic link pointing out); refused by default.
+        calibration
+            A calibration to use instead of the dataset's ``camera_matrix.txt`` and
+            ``camera_distortion.txt`` (:func:`gtslam.calibration.read_calibration`); its image
+            size, if it has one, must be the images'. Without a mounting of its own it takes
+            the dataset's ``camera_pose.txt``.
 
         Raises
         ------
@@ -180,8 +191,20 @@ class Dataset:
         inside = _Inside(root, allow_outside)
         for file in path_files.values():
             inside.check(file)
-        K = _read_intrinsics(inside.check(root / CAMERA_MATRIX_FILE))
-        T_RC = _read_mounting(inside.check(root / CAMERA_POSE_FILE), camera_frame)
+        pose_file = root / CAMERA_POSE_FILE
+        if calibration is None:
+            K = read_intrinsics(inside.check(root / CAMERA_MATRIX_FILE))
+            T_RC = read_mounting(inside.check(pose_file), camera_frame)
+            distortion_file = root / CAMERA_DISTORTION_FILE
+            distortion = (
+                read_distortion(inside.check(distortion_file))
+                if distortion_file.exists() or distortion_file.is_symlink()
+                else None
+            )
+        else:
+            mounting = calibration.T_RC
+            if mounting is None and (pose_file.exists() or pose_file.is_symlink()):
+                mounting = read_mounting(inside.check(pose_file), camera_frame)
 
         listed = {
             number: _listed_frames(inside, number, file) for number, file in path_files.items()
@@ -191,12 +214,17 @@ class Dataset:
         header = read_header(first.image_path, where)
         check_pixels(first.image_path, header, where)
         size, kind = (header.width, header.height), header.kind
+        if calibration is None:
+            camera = _camera(K, T_RC, size, distortion, root)
+        else:
+            camera = calibration.camera(size, mounting)
+        K = camera.K
         if not (0 < K[0, 2] < size[0] and 0 < K[1, 2] < size[1]):
+            source = root / CAMERA_MATRIX_FILE if calibration is None else calibration.source
             raise DatasetError(
                 f"{first.image_path}: the image is {size[0]}x{size[1]} pixels, so it does not "
-                f"contain the principal point ({K[0, 2]:g}, {K[1, 2]:g}) of "
-                f"{root / CAMERA_MATRIX_FILE}; the images and the camera do not belong together"
-                f"{where}"
+                f"contain the principal point ({K[0, 2]:g}, {K[1, 2]:g}) of {source}; the "
+                f"images and the camera do not belong together{where}"
             )
         if kind != NATIVE_KIND:
             log.warning(
@@ -217,9 +245,7 @@ class Dataset:
         vocabulary = root / VOCABULARY_FILE
         if vocabulary.is_file() or vocabulary.is_symlink():
             inside.check(vocabulary)
-        return cls(
-            root, Camera(K, T_RC, *size), loaded, vocabulary if vocabulary.is_file() else None
-        )
+        return cls(root, camera, loaded, vocabulary if vocabulary.is_file() else None)
 
     @classmethod
     def write(
@@ -266,7 +292,7 @@ class Dataset:
         """
         if image_format not in ("png", "jpg"):
             raise ValueError(f"image_format must be 'png' or 'jpg', got {image_format!r}")
-        problem = _mounting_problem(camera.T_RC, "body")
+        problem = mounting_problem(camera.T_RC, "body")
         if problem is not None:
             raise ValueError(f"camera.T_RC: {problem}")
         output = OutputFolder(path, "dataset", overwrite, "overwrite=True")
@@ -275,6 +301,10 @@ class Dataset:
         with output as root:
             (root / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
             (root / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
+            if camera.distortion is not None:
+                (root / CAMERA_DISTORTION_FILE).write_text(
+                    format_distortion(camera.distortion), encoding="utf-8"
+                )
             written: set[int] = set()
             for number, frames in sessions:
                 if not isinstance(number, int | np.integer) or number < 0 or number in written:
@@ -408,76 +438,19 @@ def _listed_frames(inside: _Inside, number: int, path_file: Path) -> list[Frame]
     return frames
 
 
-def _read_intrinsics(path: Path) -> NDArray[np.float64]:
-    K = read_matrix(path, (3, 3))
-    if np.abs(K[2] - (0.0, 0.0, 1.0)).max() > 1e-9 or abs(K[1, 0]) > 1e-9:
-        raise DatasetError(
-            f"{path}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]; row 2 starts with "
-            f"{K[1, 0]:g} and row 3 is {' '.join(f'{v:g}' for v in K[2])}"
-        )
-    if K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise DatasetError(
-            f"{path}: the focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} must be > 0"
-        )
-    return K
-
-
-def _read_mounting(path: Path, camera_frame: CameraFrame) -> NDArray[np.float64]:
-    T_RC = read_matrix(path, (4, 4))
-    problem = _mounting_problem(T_RC, camera_frame)
-    if problem is not None:
-        raise DatasetError(f"{path}: {problem}")
-    if camera_frame == "optical":
-        T_RC = T_RC.copy()
-        T_RC[:3, :3] = T_RC[:3, :3] @ R_CO.T
-    return T_RC
-
-
-def _mounting_problem(T_RC: NDArray[np.float64], camera_frame: CameraFrame) -> str | None:
-    """Why ``T_RC`` is not a downward camera's mounting in ``camera_frame``, or ``None``."""
-    problem = rigid_problem(T_RC)
-    if problem is not None:
-        return f"T_RC is not a rigid transform: {problem}"
-    if T_RC[2, 3] <= 0:
-        return (
-            f"the camera height T_RC[2, 3] = {T_RC[2, 3]:g} m must be positive (the robot "
-            "frame's origin lies on the floor and the camera above it)"
-        )
-    R_RC = T_RC[:3, :3]
-    tilt = {"body": _tilt_deg((R_RC @ R_CO)[:, 2]), "optical": _tilt_deg(R_RC[:, 2])}
-    other: CameraFrame = "optical" if camera_frame == "body" else "body"
-    if tilt[camera_frame] <= MAX_TILT_DEG:
-        return None
-    conventions = (
-        "the camera body frame (x along the optical axis, y left, z up; the authors' "
-        "convention, docs/method.md §1.3) and the optical frame (x right, y down, z along the "
-        "optical axis) are related by R_CO = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], so "
-        "R_body = R_optical @ R_COᵀ with the translation unchanged"
-    )
-    if tilt[other] <= MAX_TILT_DEG and camera_frame == "body":
-        return (
-            "T_RC appears to be given for the camera's optical frame: read that way its "
-            f"optical axis is {tilt['optical']:.0f}° from straight down, but gtslam expects "
-            f"the camera body frame, in which it is {tilt['body']:.0f}° off; {conventions}; "
-            "convert the file, or open it with camera_frame='optical' to convert it when reading"
-        )
-    if tilt[other] <= MAX_TILT_DEG:
-        return (
-            "camera_frame='optical' was requested but T_RC is already in the camera body frame "
-            f"(its optical axis is {tilt['body']:.0f}° from straight down that way); "
-            f"{conventions}; open it with camera_frame='body'"
-        )
-    return (
-        "the camera does not look down at the floor in either convention: its optical axis "
-        f"is {tilt['body']:.0f}° from straight down read as the camera body frame (x along the "
-        f"optical axis) and {tilt['optical']:.0f}° read as the optical frame (z along the "
-        f"optical axis); gtslam needs a downward-facing camera (within {MAX_TILT_DEG:.0f}°)"
-    )
-
-
-def _tilt_deg(axis: NDArray[np.float64]) -> float:
-    """Angle between a unit direction in the robot frame and straight down [deg]."""
-    return math.degrees(math.acos(max(-1.0, min(1.0, -float(axis[2])))))
+def _camera(
+    K: NDArray[np.float64],
+    T_RC: NDArray[np.float64],
+    size: tuple[int, int],
+    distortion: Distortion | None,
+    root: Path,
+) -> Camera:
+    """The dataset's camera; a distortion that cannot be inverted across the images is a
+    :class:`DatasetError` naming the file."""
+    try:
+        return Camera(K, T_RC, *size, distortion)
+    except ValueError as error:
+        raise DatasetError(f"{root / CAMERA_DISTORTION_FILE}: {error}") from None
 
 
 def _write_session(

@@ -5,7 +5,10 @@ an image path relative to the path file's directory, then the robot's pose in th
 nine row-major values of a 3x3 homogeneous SE(2) matrix ``r00 r01 x r10 r11 y 0 0 1``
 (metres). A pose line containing ``*`` anywhere marks an unreliable pair, which is dropped.
 Beside the path files lie ``camera_matrix.txt`` (the 3x3 intrinsics ``K``), ``camera_pose.txt``
-(the 4x4 ``T_RC``) and optionally ``vocabulary.bow``. Numbers are whitespace separated.
+(the 4x4 ``T_RC``), optionally ``camera_distortion.txt`` (one line: the lens distortion
+coefficients in OpenCV's order ``k1 k2 p1 p2 [k3 [k4 k5 k6]]``, or the word ``fisheye`` and
+``k1 k2 k3 k4``; without it the images are rectified) and optionally ``vocabulary.bow``. Numbers
+are whitespace separated.
 
 Every malformed case raises :class:`~gtslam.errors.DatasetError` with a ``file:line:`` prefix.
 """
@@ -18,16 +21,19 @@ import re
 import stat
 from collections.abc import Collection
 from pathlib import Path
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam.camera import R_CO
 from gtslam.errors import DatasetError
+from gtslam.lens import COEFFICIENT_COUNTS, Distortion
 
 PATH_FILE = re.compile(r"path(\d+)_meters\.txt")
 CAMERA_MATRIX_FILE = "camera_matrix.txt"
 CAMERA_POSE_FILE = "camera_pose.txt"
+CAMERA_DISTORTION_FILE = "camera_distortion.txt"
 VOCABULARY_FILE = "vocabulary.bow"
 
 #: Largest deviation from orthonormality (and from the fixed last row) accepted in a rotation
@@ -204,6 +210,43 @@ def format_matrix(matrix: NDArray[np.float64]) -> str:
     return "".join(" ".join(repr(float(v)) for v in row) + "\n" for row in matrix)
 
 
+def read_distortion(path: Path) -> Distortion:
+    """Read ``camera_distortion.txt``: one line of OpenCV's pinhole coefficients
+    (``k1 k2 p1 p2 [k3 [k4 k5 k6]]``) or ``fisheye k1 k2 k3 k4`` (blank lines ignored)."""
+    problem = file_problem(path)
+    if problem is not None:
+        raise DatasetError(f"{path}: the camera file {problem}")
+    numbered = [
+        (number, text)
+        for number, text in enumerate(_read_text(path).splitlines(), 1)
+        if text.strip()
+    ]
+    if len(numbered) != 1:
+        raise DatasetError(
+            f"{path}: expected one line of distortion coefficients (k1 k2 p1 p2 [k3 [k4 k5 k6]] "
+            f"or 'fisheye k1 k2 k3 k4'), got {len(numbered)} lines"
+        )
+    line, text = numbered[0]
+    fields = text.split()
+    model: Literal["pinhole", "fisheye"] = "pinhole"
+    if fields[0].lower() == "fisheye":
+        model, fields = "fisheye", fields[1:]
+    counts = COEFFICIENT_COUNTS[model]
+    if len(fields) not in counts:
+        raise DatasetError(
+            f"{path}:{line}: the {model} model takes {' or '.join(map(str, counts))} "
+            f"coefficients, got {len(fields)}"
+        )
+    values = _parse_numbers(path, line, " ".join(fields), len(fields), "coefficients")
+    return Distortion(model, tuple(float(v) for v in values))
+
+
+def format_distortion(distortion: Distortion) -> str:
+    """``distortion`` as the line of ``camera_distortion.txt`` (values that round-trip)."""
+    prefix = "fisheye " if distortion.model == "fisheye" else ""
+    return prefix + " ".join(repr(c) for c in distortion.coefficients) + "\n"
+
+
 def _parse_numbers(path: Path, line: int, text: str, count: int, what: str) -> NDArray[np.float64]:
     fields = text.split()
     if len(fields) != count:
@@ -231,3 +274,85 @@ def _read_text(path: Path) -> str:
 
 def _row(values: NDArray[np.float64]) -> str:
     return " ".join(f"{v:g}" for v in values)
+
+
+#: Largest angle [deg] between the optical axis and straight down for which ``T_RC`` counts as
+#: a downward-facing camera in a convention (the two conventions' axes are 90° apart).
+MAX_TILT_DEG = 30.0
+
+CameraFrame = Literal["body", "optical"]
+
+
+def read_intrinsics(path: Path) -> NDArray[np.float64]:
+    """Read ``camera_matrix.txt``: a pinhole ``K`` with positive focal lengths."""
+    K = read_matrix(path, (3, 3))
+    if np.abs(K[2] - (0.0, 0.0, 1.0)).max() > 1e-9 or abs(K[1, 0]) > 1e-9:
+        raise DatasetError(
+            f"{path}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]; row 2 starts with "
+            f"{K[1, 0]:g} and row 3 is {' '.join(f'{v:g}' for v in K[2])}"
+        )
+    if K[0, 0] <= 0 or K[1, 1] <= 0:
+        raise DatasetError(
+            f"{path}: the focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} must be > 0"
+        )
+    return K
+
+
+def read_mounting(path: Path, camera_frame: CameraFrame) -> NDArray[np.float64]:
+    """Read ``camera_pose.txt`` given in ``camera_frame``: a downward camera's ``T_RC``,
+    returned in the camera body convention."""
+    T_RC = read_matrix(path, (4, 4))
+    problem = mounting_problem(T_RC, camera_frame)
+    if problem is not None:
+        raise DatasetError(f"{path}: {problem}")
+    if camera_frame == "optical":
+        T_RC = T_RC.copy()
+        T_RC[:3, :3] = T_RC[:3, :3] @ R_CO.T
+    return T_RC
+
+
+def mounting_problem(T_RC: NDArray[np.float64], camera_frame: CameraFrame) -> str | None:
+    """Why ``T_RC`` is not a downward camera's mounting in ``camera_frame``, or ``None``."""
+    problem = rigid_problem(T_RC)
+    if problem is not None:
+        return f"T_RC is not a rigid transform: {problem}"
+    if T_RC[2, 3] <= 0:
+        return (
+            f"the camera height T_RC[2, 3] = {T_RC[2, 3]:g} m must be positive (the robot "
+            "frame's origin lies on the floor and the camera above it)"
+        )
+    R_RC = T_RC[:3, :3]
+    tilt = {"body": _tilt_deg((R_RC @ R_CO)[:, 2]), "optical": _tilt_deg(R_RC[:, 2])}
+    other: CameraFrame = "optical" if camera_frame == "body" else "body"
+    if tilt[camera_frame] <= MAX_TILT_DEG:
+        return None
+    conventions = (
+        "the camera body frame (x along the optical axis, y left, z up; the authors' "
+        "convention, docs/method.md §1.3) and the optical frame (x right, y down, z along the "
+        "optical axis) are related by R_CO = [[0, 0, 1], [-1, 0, 0], [0, -1, 0]], so "
+        "R_body = R_optical @ R_COᵀ with the translation unchanged"
+    )
+    if tilt[other] <= MAX_TILT_DEG and camera_frame == "body":
+        return (
+            "T_RC appears to be given for the camera's optical frame: read that way its "
+            f"optical axis is {tilt['optical']:.0f}° from straight down, but gtslam expects "
+            f"the camera body frame, in which it is {tilt['body']:.0f}° off; {conventions}; "
+            "convert the file, or open it with camera_frame='optical' to convert it when reading"
+        )
+    if tilt[other] <= MAX_TILT_DEG:
+        return (
+            "camera_frame='optical' was requested but T_RC is already in the camera body frame "
+            f"(its optical axis is {tilt['body']:.0f}° from straight down that way); "
+            f"{conventions}; open it with camera_frame='body'"
+        )
+    return (
+        "the camera does not look down at the floor in either convention: its optical axis "
+        f"is {tilt['body']:.0f}° from straight down read as the camera body frame (x along the "
+        f"optical axis) and {tilt['optical']:.0f}° read as the optical frame (z along the "
+        f"optical axis); gtslam needs a downward-facing camera (within {MAX_TILT_DEG:.0f}°)"
+    )
+
+
+def _tilt_deg(axis: NDArray[np.float64]) -> float:
+    """Angle between a unit direction in the robot frame and straight down [deg]."""
+    return math.degrees(math.acos(max(-1.0, min(1.0, -float(axis[2])))))

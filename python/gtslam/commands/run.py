@@ -94,9 +94,49 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "unfinished last session first (rerun the same command after a crash)",
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    add_camera_options(parser)
     add_output_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
+
+
+def add_camera_options(parser: argparse.ArgumentParser) -> None:
+    """``--camera`` and ``--mount``: a calibration instead of the dataset's camera files."""
+    parser.add_argument(
+        "--camera",
+        metavar="FILE",
+        help="the camera's calibration instead of the dataset's camera files: a ROS "
+        "camera_info YAML, an OpenCV FileStorage YAML/XML, or a folder holding "
+        "camera_matrix.txt [camera_pose.txt] [camera_distortion.txt]; its image size must be "
+        "the images'",
+    )
+    parser.add_argument(
+        "--mount",
+        metavar="X,Y,Z,ROLL,PITCH,YAW",
+        help="the camera's mounting: its optical frame in the robot frame (m, deg; rotation "
+        "Rz(yaw) Ry(pitch) Rx(roll)), over the calibration's mount block and the dataset's "
+        "camera_pose.txt; straight down, image top forward: 0,0,H,180,0,-90",
+    )
+
+
+def open_dataset(args: argparse.Namespace) -> Dataset:
+    """The dataset of ``args.dataset`` with the camera of ``--camera`` / ``--mount``, if
+    given."""
+    from dataclasses import replace
+
+    from gtslam.calibration import parse_mount, read_calibration
+    from gtslam.dataset import Dataset
+    from gtslam.errors import ConfigError
+
+    calibration = None
+    if args.camera is not None or args.mount is not None:
+        calibration = read_calibration(args.dataset if args.camera is None else args.camera)
+        if args.mount is not None:
+            try:
+                calibration = replace(calibration, T_RC=parse_mount(args.mount))
+            except ValueError as error:
+                raise ConfigError(str(error)) from None
+    return Dataset.open(args.dataset, allow_outside=args.allow_outside, calibration=calibration)
 
 
 def add_priors_option(parser: argparse.ArgumentParser) -> None:
@@ -135,7 +175,6 @@ def run(args: argparse.Namespace) -> int:
     from time import perf_counter
 
     from gtslam.commands import echo
-    from gtslam.dataset import Dataset
     from gtslam.driver import dataset_sources, resolve_priors
     from gtslam.outputs import OutputFolder
     from gtslam.runner import run_dataset, write_outputs
@@ -155,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
-    dataset = Dataset.open(args.dataset, allow_outside=args.allow_outside)
+    dataset = open_dataset(args)
     config = config.with_priors(
         resolve_priors(config.session.priors, dataset_sources(dataset.sessions))
     )
