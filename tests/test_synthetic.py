@@ -6,6 +6,7 @@ import hashlib
 import itertools
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -67,10 +68,19 @@ def relative_pose(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.
 
 
 def corner_footprint(camera: gtslam.Camera) -> NDArray[np.float64]:
-    """The image corners on the floor (robot frame), from the numpy homography (not Rust)."""
+    """The image corners on the floor (robot frame), from the numpy homography (not Rust); a
+    distorted image's corners undistorted by OpenCV (the corners span its footprint's hull)."""
     robot_from_pixel = np.linalg.inv(pixel_from_world(camera, (0.0, 0.0, 0.0)))
     w, h = camera.width - 0.5, camera.height - 0.5
-    corners = np.array([[-0.5, -0.5, 1.0], [w, -0.5, 1.0], [w, h, 1.0], [-0.5, h, 1.0]])
+    pixels = np.array([[-0.5, -0.5], [w, -0.5], [w, h], [-0.5, h]])
+    lens = camera.distortion
+    if lens is not None:
+        criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+        undistort = cv2.fisheye.undistortPoints if lens.model == "fisheye" else cv2.undistortPoints
+        pixels = undistort(
+            pixels.reshape(-1, 1, 2), camera.K, lens.as_array(), None, None, camera.K, criteria
+        ).reshape(-1, 2)
+    corners = np.column_stack([pixels, np.ones(4)])
     mapped = corners @ robot_from_pixel.T
     return mapped[:, :2] / mapped[:, 2:]
 
@@ -193,15 +203,17 @@ def test_paths_follow_the_papers_protocol(name: str) -> None:
     preset = PRESETS[name]
     scene = Scene(preset, 7)  # plans only: the floor is made on first use
     camera = scene.camera
+    # The lens's whole view stays on the floor; steps overlap as the rectified view does.
     footprint = corner_footprint(camera)
-    area = shapely.Polygon(footprint).area
+    rectified = corner_footprint(replace(camera, distortion=None))
+    area = shapely.Polygon(rectified).area
     x_min, y_min, x_max, y_max = scene.bounds_m
     floor = shapely.box(x_min, y_min, x_max, y_max)
     overlaps = []
     for path, count in zip(scene.paths, preset.frames, strict=True):
         assert path.shape == (count, 3)
-        polygons = world_polygons(footprint, path)
-        assert all(floor.contains(p) for p in polygons)
+        assert all(floor.contains(p) for p in world_polygons(footprint, path))
+        polygons = world_polygons(rectified, path)
         overlaps += [a.intersection(b).area / area for a, b in itertools.pairwise(polygons)]
         turns = np.abs([relative_pose(a, b)[2] for a, b in itertools.pairwise(path)])
         assert np.degrees(turns).max() <= 30.0 + 1e-9

@@ -32,14 +32,16 @@ class Scene:
     onto the floor in place).
 
     ``rectified`` renders through the rectified pinhole camera with the preset's ``K`` (no
-    distortion) while the paths stay those planned for the preset's lens: the same set without
-    distortion, for comparisons.
+    distortion) along the same paths: the same set without distortion, for comparisons. The
+    paths keep the lens's whole view on the floor and step by the overlap of the rectified
+    camera's (what the features of a rectified image see).
     """
 
     def __init__(self, preset: Preset, seed: int, rectified: bool = False) -> None:
         self.preset = preset
         lens_camera = preset.rig.camera()
-        self.camera = replace(lens_camera, distortion=None) if rectified else lens_camera
+        pinhole = replace(lens_camera, distortion=None)
+        self.camera = pinhole if rectified else lens_camera
         streams = np.random.SeedSequence(seed).spawn(5)
         floor_seed, path_seed, change_seed, frame_seed, lens_seed = streams
         self._floor_seed = floor_seed
@@ -55,6 +57,7 @@ class Scene:
             preset.frames,
             [np.random.default_rng(s) for s in path_seed.spawn(sessions)],
             preset.path,
+            overlap_camera=pinhole,
         )
         self.changes: list[Change] = plan_changes(
             self.bounds_m,

@@ -59,13 +59,18 @@ def plan_sessions(
     frame_counts: Sequence[int],
     rngs: Sequence[np.random.Generator],
     style: PathStyle = PathStyle(),
+    overlap_camera: Camera | None = None,
 ) -> list[NDArray[np.float64]]:
     """Plan one path per session: ``(N_k, 3)`` arrays of robot poses ``(x, y, theta)``.
 
     ``floor_bounds_m`` is ``(x_min, y_min, x_max, y_max)``; ``rngs`` holds one generator per
-    session. Raises ``ValueError`` if the floor is too small for the camera's footprint.
+    session. Every footprint of ``camera`` stays on the floor; the overlap of successive
+    footprints is that of ``overlap_camera`` (default ``camera``; a lens's rectified camera,
+    whose view is what the features see). Raises ``ValueError`` if the floor is too small for
+    the camera's footprint.
     """
     footprint = camera.footprint()
+    stepping = footprint if overlap_camera is None else overlap_camera.footprint()
     margin = float(np.linalg.norm(footprint, axis=1).max()) + style.wander_m + 0.01
     x_min, y_min, x_max, y_max = floor_bounds_m
     region = (x_min + margin, y_min + margin, x_max - margin, y_max - margin)
@@ -77,7 +82,7 @@ def plan_sessions(
     paths = []
     for count, rng in zip(frame_counts, rngs, strict=True):
         route = _route(region, style, rng, length_m=1.25 * count * style.max_step_m + 2.0)
-        paths.append(_walk(route, footprint, count, style, rng))
+        paths.append(_walk(route, stepping, count, style, rng))
     return paths
 
 
