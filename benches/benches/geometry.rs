@@ -6,7 +6,10 @@ use std::hint::black_box;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use gtslam_bench::SplitMix64;
-use gtslam_geometry::{footprint, overlap_area, overlap_areas, FloorCamera, ProjectionMode};
+use gtslam_geometry::{
+    footprint, overlap_area, overlap_areas, simple_overlap_area, Distortion, FloorCamera,
+    Intrinsics, Lens, LensModel, ProjectionMode,
+};
 use nalgebra::{Matrix3, Matrix4, Point2};
 
 const WIDTH: u32 = 1266;
@@ -92,5 +95,39 @@ fn bench_overlap(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_projection, bench_overlap);
+/// 1000 keypoints of a wide lens (k1 = -0.3, k2 = 0.1) undistorted, and the exact overlap of two
+/// 64-vertex outlines (the shape of a distorted image's footprint, here a wavy ring).
+fn bench_lens(c: &mut Criterion) {
+    let k = Matrix3::new(918.6, 0.0, 633.8, 0.0, 919.9, 353.1, 0.0, 0.0, 1.0);
+    let distortion = Distortion::new(LensModel::Pinhole, &[-0.3, 0.1, 0.0005, -0.0003])
+        .expect("valid coefficients");
+    let lens = Lens::new(Intrinsics::new(&k).expect("valid K"), distortion);
+    let mut rng = SplitMix64::new(5);
+    let pixels: Vec<Point2<f64>> = (0..1000)
+        .map(|_| {
+            Point2::new(
+                f64::from(WIDTH) * rng.uniform(),
+                f64::from(HEIGHT) * rng.uniform(),
+            )
+        })
+        .collect();
+    c.bench_function("undistort_pixels_1000", |b| {
+        b.iter(|| lens.undistort_pixels(black_box(&pixels)));
+    });
+    let outline = |dx: f64| -> Vec<Point2<f64>> {
+        (0..64)
+            .map(|i| {
+                let t = f64::from(i) / 64.0 * std::f64::consts::TAU;
+                let r = 0.5 - 0.05 * (4.0 * t).cos();
+                Point2::new(dx + r * t.cos(), r * t.sin())
+            })
+            .collect()
+    };
+    let (a, b) = (outline(0.0), outline(0.3));
+    c.bench_function("simple_overlap_area_64x64", |bench| {
+        bench.iter(|| simple_overlap_area(black_box(&a), black_box(&b)));
+    });
+}
+
+criterion_group!(benches, bench_projection, bench_overlap, bench_lens);
 criterion_main!(benches);

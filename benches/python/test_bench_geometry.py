@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 import pytest
 import shapely
-from gtslam import ground_points, overlap_area, overlap_areas
+from gtslam import Distortion, ground_points, overlap_area, overlap_areas
 from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
@@ -122,3 +122,30 @@ def test_ground_points_numpy(benchmark: Benchmark, camera: tuple[Array, Array, A
     got = benchmark(numpy_ground_points, pixels, K, T_RC)
     assert got.shape == (1000, 2)
     assert np.isfinite(got).all()
+
+
+# --- undistort -------------------------------------------------------------------------------
+
+LENS_K = np.array([[918.6, 0.0, 633.8], [0.0, 919.9, 353.1], [0.0, 0.0, 1.0]])
+WIDE_LENS = Distortion("pinhole", (-0.3, 0.1, 0.0005, -0.0003))
+KEYPOINTS = np.random.default_rng(5).uniform([0, 0], [WIDTH, HEIGHT], (1000, 2))
+#: OpenCV's inverse iterated to convergence (its default 5 iterations leave 0.14 px here).
+TIGHT = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+
+
+def opencv_undistort(pixels: Array) -> Array:
+    points = pixels.reshape(-1, 1, 2)
+    out = cv2.undistortPoints(points, LENS_K, WIDE_LENS.as_array(), None, None, LENS_K, TIGHT)
+    return np.asarray(out, np.float64).reshape(-1, 2)
+
+
+@pytest.mark.benchmark(group="undistort")
+def test_undistort_gtslam(benchmark: Benchmark) -> None:
+    got = benchmark(WIDE_LENS.undistort, KEYPOINTS, LENS_K)
+    np.testing.assert_allclose(got, opencv_undistort(KEYPOINTS), atol=1e-6)
+
+
+@pytest.mark.benchmark(group="undistort")
+def test_undistort_opencv(benchmark: Benchmark) -> None:
+    got = benchmark(opencv_undistort, KEYPOINTS)
+    np.testing.assert_allclose(WIDE_LENS.distort(got, LENS_K), KEYPOINTS, atol=1e-6)

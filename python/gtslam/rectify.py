@@ -3,12 +3,13 @@
 ORB run on a distorted image localises a floor point inconsistently from frame to frame: the lens
 changes the local scale and shape of its neighbourhood as it crosses the image, so the point is
 found at other pyramid levels and with another sub-pixel bias. Measured on ``small-distorted``
-(seed 1, consecutive frames, ground-truth steps): median step error 0.25 mm with keypoints
-undistorted after detection, 0.134 mm with the image rectified first, 0.138 mm for the same
-floor seen through a rectified camera. ``ground.undistort = "image"`` (the default) therefore
-rectifies the gray image before ORB; ``"keypoints"`` detects on the raw image and undistorts
-the keypoints (cheaper, less accurate). Rectifying keeps ``K``: the ideal image is the centre of
-the lens's view (barrel distortion shows more floor at the edges than the ideal image holds).
+(seed 1, consecutive frames of two sessions registered alone, against ground truth): median
+step error 0.188 mm with keypoints undistorted after detection, 0.133 mm with the image
+rectified first, 0.126 mm for the same floor seen through a rectified camera.
+``ground.undistort = "image"`` (the default) therefore rectifies the gray image before ORB;
+``"keypoints"`` detects on the raw image and undistorts the keypoints (cheaper, less accurate).
+Rectifying keeps ``K``: the ideal image is the centre of the lens's view (barrel distortion
+shows more floor at the edges than the ideal image holds).
 """
 
 from __future__ import annotations

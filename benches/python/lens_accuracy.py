@@ -1,0 +1,126 @@
+"""KLD accuracy through a distorted lens (issue 17): for each seed, ``small-distorted`` (or
+``--preset``) run with the lens known and images rectified before ORB (the default), with the
+keypoints undistorted instead (``ground.undistort = "keypoints"``), with the lens ignored
+(``camera_distortion.txt`` removed), and the same set rendered through the rectified pinhole
+camera with the same ``K`` (``gtslam synth --rectified``). Reports the evaluation's position
+RMSE (per-session snapshots, as the README's tables), the share of frames located, the share of
+true odometry steps accepted and the median position error of the accepted steps (a measure
+with far less spread than the RMSE, which one session's drift dominates), per seed and as
+medians; the ratio of each variant's RMSE and step error to the rectified set's.
+
+    python benches/python/lens_accuracy.py --seeds 0 1 2 3 --out /tmp/lens
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+import shutil
+import statistics
+from pathlib import Path
+
+import numpy as np
+from gtslam.config import Config
+from gtslam.dataset import Dataset
+from gtslam.evaluation.accuracy import metrics
+from gtslam.evaluation.rundata import RunData, ground_truth
+from gtslam.layout import CAMERA_DISTORTION_FILE
+from gtslam.runner import dataset_vocabulary, run_dataset, write_outputs
+from gtslam.se2 import between
+from gtslam.synthetic import generate_dataset
+from numpy.typing import NDArray
+
+VARIANTS = ("image", "keypoints", "ignored", "rectified")
+
+
+def run_variant(dataset: Dataset, config: Config, out: Path) -> dict[str, float]:
+    """Run KLD over ``dataset`` into ``out`` and score it."""
+    vocabulary = dataset_vocabulary(dataset, config, progress=False)
+    result = run_dataset(dataset, config, vocabulary, progress=False)
+    if out.exists():
+        shutil.rmtree(out)
+    out.mkdir(parents=True)
+    write_outputs(out, result)
+    run, truth = RunData.read(out), ground_truth(dataset)
+    document = metrics([run], truth)
+    name = next(iter(document["position_rmse_m"]))
+    steps = document["odometry_steps"][name]
+    return {
+        "rmse_mm": 1000 * document["position_rmse_m"][name],
+        "located": 100 * document["located"][name],
+        "steps_ok": 100 * steps["true_accepted_fraction"],
+        "step_mm": 1000 * median_step_error_m(out / "frames.csv", truth),
+    }
+
+
+def median_step_error_m(frames_csv: Path, truth: dict[int, NDArray[np.float64]]) -> float:
+    """Median position error [m] of the accepted odometry steps of a run's ``frames.csv``."""
+    errors = []
+    with frames_csv.open(newline="") as file:
+        for row in csv.DictReader(file):
+            if row["odometry"] != "ok":
+                continue
+            session = truth[int(row["session"])]
+            true = between(session[int(row["step_from"])], session[int(row["frame"])])
+            step = (float(row["step_x"]), float(row["step_y"]))
+            errors.append(math.hypot(step[0] - true[0], step[1] - true[1]))
+    return statistics.median(errors) if errors else math.nan
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
+    parser.add_argument("--preset", default="small-distorted")
+    parser.add_argument("--out", type=Path, required=True)
+    args = parser.parse_args()
+    base = Config.default("kld")
+    keypoints = Config.from_dict({"ground": {"undistort": "keypoints"}}, base)
+    table: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
+    for seed in args.seeds:
+        root = args.out / f"seed{seed}"
+        lens = generate_dataset(root / "lens", args.preset, seed, overwrite=True, progress=False)
+        rectified = generate_dataset(
+            root / "rectified", args.preset, seed, overwrite=True, progress=False, rectified=True
+        )
+        ignored_root = root / "ignored"
+        if ignored_root.exists():
+            shutil.rmtree(ignored_root)
+        shutil.copytree(lens.root, ignored_root)
+        (ignored_root / CAMERA_DISTORTION_FILE).unlink()
+        runs = {
+            "image": (lens, base),
+            "keypoints": (lens, keypoints),
+            "ignored": (Dataset.open(ignored_root), base),
+            "rectified": (rectified, base),
+        }
+        for variant, (dataset, config) in runs.items():
+            scores = run_variant(dataset, config, root / f"run_{variant}")
+            table[variant].append(scores)
+            print(
+                f"seed {seed} {variant:9s} RMSE {scores['rmse_mm']:6.2f} mm, located "
+                f"{scores['located']:5.1f} %, true steps accepted {scores['steps_ok']:5.1f} %, "
+                f"median step error {scores['step_mm']:.3f} mm",
+                flush=True,
+            )
+
+    def median(variant: str, key: str) -> float:
+        return statistics.median(s[key] for s in table[variant])
+
+    print(f"\nmedians over seeds {args.seeds} ({args.preset}):")
+    print(
+        "| variant | RMSE [mm] | / rectified | located [%] | true steps accepted [%] "
+        "| step error [mm] | / rectified |"
+    )
+    print("|---|---|---|---|---|---|---|")
+    for variant in VARIANTS:
+        rmse, step = median(variant, "rmse_mm"), median(variant, "step_mm")
+        print(
+            f"| {variant} | {rmse:.2f} | {rmse / median('rectified', 'rmse_mm'):.2f} "
+            f"| {median(variant, 'located'):.1f} | {median(variant, 'steps_ok'):.1f} "
+            f"| {step:.3f} | {step / median('rectified', 'step_mm'):.2f} |"
+        )
+
+
+if __name__ == "__main__":
+    main()
