@@ -15,6 +15,7 @@ __all__ = [
     "RobustEstimate",
     "Vocabulary",
     "__version__",
+    "distort_pixels",
     "estimate_transform",
     "footprint",
     "ground_points",
@@ -27,6 +28,8 @@ __all__ = [
     "match_ratio",
     "overlap_area",
     "overlap_areas",
+    "simple_overlap_area",
+    "undistort_pixels",
 ]
 
 __version__: str
