@@ -239,3 +239,58 @@ def test_run_with_camera_and_mount(
     args[args.index(str(info))] = str(wrong)
     assert main([*args, "--out", str(tmp_path / "d")]) == 1
     assert "322x180 images but the images are 320x180" in caplog.text
+
+
+def test_malformed_opencv_nodes_are_named(tmp_path: Path) -> None:
+    write_calibration(tmp_path / "cam.yml", BASE, "opencv")
+    text = (tmp_path / "cam.yml").read_text()
+    cases = {
+        "roll.yml": (text.replace("roll: ", 'roll: "abc" #'), r"mount.roll must be a number"),
+        "map.yml": (text[: text.index("mount:")] + "mount: 5\n", "mount must be a mapping"),
+        "rows.yml": (text.replace("rows: 3", "rows: 4", 1), "malformed OpenCV FileStorage"),
+    }
+    for name, (content, message) in cases.items():
+        (tmp_path / name).write_text(content)
+        with pytest.raises(DatasetError, match=message):
+            read_calibration(tmp_path / name)
+
+
+@pytest.mark.parametrize(
+    ("replace_from", "replace_to", "message"),
+    [
+        ("distortion_model: plumb_bob", "distortion_model: [plumb_bob]", "not supported"),
+        (
+            "918.6, 0, 633.8, 0, 919.9, 353.1, 0, 0, 1",
+            "918.6, 0, 633.8, 0, 919.9, 353.1, 0, 0, 2",
+            "camera_matrix: K must be",
+        ),
+        ("918.6, 0, 633.8", "-918.6, 0, 633.8", "focal lengths"),
+    ],
+)
+def test_bad_ros_intrinsics(
+    tmp_path: Path, replace_from: str, replace_to: str, message: str
+) -> None:
+    path = tmp_path / "info.yaml"
+    path.write_text(ROS_MINIMAL.replace(replace_from, replace_to))
+    with pytest.raises(DatasetError, match=message):
+        read_calibration(path)
+
+
+def test_mount_alone_does_not_read_the_pose_file(
+    distorted_dataset: Dataset, tmp_path: Path
+) -> None:
+    import shutil
+
+    copy = tmp_path / "copy"
+    shutil.copytree(distorted_dataset.root, copy)
+    (copy / "camera_pose.txt").write_text("not a matrix\n")
+    with pytest.raises(DatasetError, match=r"camera_pose\.txt"):
+        Dataset.open(copy)
+    mount = ",".join(f"{v:.12g}" for v in mount_values(distorted_dataset.camera.T_RC))
+    opened = Dataset.open(copy, mounting=parse_mount(mount))
+    np.testing.assert_allclose(opened.camera.T_RC, distorted_dataset.camera.T_RC, atol=1e-9)
+    assert opened.camera.distortion == distorted_dataset.camera.distortion
+    with pytest.raises(DatasetError, match="does not look down"):
+        Dataset.open(copy, mounting=parse_mount("0,0,0.7,0,0,0"))
+    args = ["run", str(copy), "--method", "odometry", "--mount", mount, "--no-progress"]
+    assert main([*args, "--out", str(tmp_path / "run")]) == 0

@@ -9,11 +9,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from gtslam import Dataset, Distortion
+from gtslam import Camera, Dataset, Distortion
 from gtslam.features import extract_features
 from gtslam.geometry import overlap_area, signed_area, simple_overlap_area
 from gtslam.photometric import IdealThumbnails, thumbnail
-from gtslam.rectify import feature_camera, rectified
+from gtslam.rectify import feature_camera, rectified, unseen_mask
 from gtslam.synthetic import Scene
 from gtslam.synthetic.presets import FISHEYE_LENS, PAPER_RIG, PRESETS, WIDE_LENS
 from gtslam.synthetic.render import Renderer
@@ -354,3 +354,38 @@ def test_rectified_twin_keeps_floor_and_paths(tmp_path: Path) -> None:
     first_lens, first_twin = lens.sessions[0].frames[0].image(), twin.sessions[0].frames[0].image()
     assert first_lens.shape == first_twin.shape
     assert not np.array_equal(first_lens, first_twin)
+
+
+def test_skew_and_folds_are_refused() -> None:
+    K_skew = K.copy()
+    K_skew[0, 1] = 5.0
+    with pytest.raises(ValueError, match="no skew"):
+        Camera(K_skew, RECTIFIED.T_RC, RECTIFIED.width, RECTIFIED.height, WIDE_LENS)
+    # r (1 - 0.5 r² + 0.1 r⁴) rises to r = 1 (observed 0.6), falls, and rises again past √2:
+    # observed radius 0.7 has a root only beyond the fold, which must not be returned.
+    folding = Distortion("pinhole", (-0.5, 0.1, 0.0, 0.0))
+    centre = K[:2, 2]
+    beyond = np.array([[centre[0] + 0.7 * K[0, 0], centre[1]]])
+    with pytest.raises(ValueError, match="cannot be undistorted"):
+        folding.undistort(beyond, K)
+    before = np.array([[centre[0] + 0.5 * K[0, 0], centre[1]]])
+    assert (folding.undistort(before, K)[0, 0] - centre[0]) / K[0, 0] < 1.0
+
+
+def test_a_pincushion_lens_masks_what_it_never_saw() -> None:
+    assert unseen_mask(replace(RECTIFIED, distortion=WIDE_LENS)) is None
+    assert unseen_mask(RECTIFIED) is None
+    pincushion = replace(RECTIFIED, distortion=Distortion("pinhole", (0.15, 0.0, 0.0, 0.0)))
+    mask = unseen_mask(pincushion)
+    assert mask is not None
+    assert mask.shape == (RECTIFIED.height, RECTIFIED.width)
+    assert mask[0, 0] == 0
+    assert mask[RECTIFIED.height // 2, RECTIFIED.width // 2] == 255
+    unseen = float(np.mean(mask == 0))
+    assert 0.02 < unseen < 0.3
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 256, (RECTIFIED.height, RECTIFIED.width, 3), dtype=np.uint8)
+    features = extract_features(image, pincushion)
+    pixels = np.round(features.keypoints_px).astype(int)
+    assert len(pixels) > 100
+    assert (mask[pixels[:, 1], pixels[:, 0]] == 255).all()

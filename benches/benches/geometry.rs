@@ -101,7 +101,7 @@ fn bench_lens(c: &mut Criterion) {
     let k = Matrix3::new(918.6, 0.0, 633.8, 0.0, 919.9, 353.1, 0.0, 0.0, 1.0);
     let distortion = Distortion::new(LensModel::Pinhole, &[-0.3, 0.1, 0.0005, -0.0003])
         .expect("valid coefficients");
-    let lens = Lens::new(Intrinsics::new(&k).expect("valid K"), distortion);
+    let lens = Lens::new(Intrinsics::new(&k).expect("valid K"), distortion).expect("no skew");
     let mut rng = SplitMix64::new(5);
     let pixels: Vec<Point2<f64>> = (0..1000)
         .map(|_| {

@@ -36,6 +36,7 @@ from gtslam.layout import (
     file_problem,
     format_distortion,
     format_matrix,
+    intrinsics_problem,
     mounting_problem,
     read_distortion,
     read_intrinsics,
@@ -109,15 +110,16 @@ class Calibration:
             raise DatasetError(f"{self.source}: {error}") from None
 
 
-def read_calibration(path: str | Path) -> Calibration:
+def read_calibration(path: str | Path, with_mounting: bool = True) -> Calibration:
     """Read a calibration: a folder of the layout's camera files (``camera_matrix.txt``,
     optional ``camera_pose.txt`` and ``camera_distortion.txt``), a ROS ``camera_info`` YAML or
     an OpenCV FileStorage YAML/XML (told apart by content: an OpenCV YAML starts with
-    ``%YAML`` and holds ``!!opencv-matrix`` nodes). :class:`DatasetError` names the file and
-    what is wrong."""
+    ``%YAML`` and holds ``!!opencv-matrix`` nodes). ``with_mounting=False`` leaves a folder's
+    ``camera_pose.txt`` unread (the mounting comes from elsewhere). :class:`DatasetError` names
+    the file and what is wrong."""
     path = Path(path)
     if path.is_dir():
-        return _read_layout(path)
+        return _read_layout(path, with_mounting)
     problem = file_problem(path)
     if problem is not None:
         raise DatasetError(f"{path}: the calibration file {problem}")
@@ -216,10 +218,10 @@ def parse_mount(text: str) -> NDArray[np.float64]:
 # --- readers ------------------------------------------------------------------------------
 
 
-def _read_layout(folder: Path) -> Calibration:
+def _read_layout(folder: Path, with_mounting: bool) -> Calibration:
     K = read_intrinsics(folder / CAMERA_MATRIX_FILE)
     pose_file, distortion_file = folder / CAMERA_POSE_FILE, folder / CAMERA_DISTORTION_FILE
-    T_RC = read_mounting(pose_file, "body") if pose_file.exists() else None
+    T_RC = read_mounting(pose_file, "body") if with_mounting and pose_file.exists() else None
     distortion = read_distortion(distortion_file) if distortion_file.exists() else None
     return Calibration(K, distortion, None, T_RC, str(folder))
 
@@ -233,7 +235,7 @@ def _read_ros(path: Path) -> Calibration:
         raise DatasetError(f"{path}: expected a ROS camera_info mapping at the top level")
     K = _ros_matrix(path, document, "camera_matrix", (3, 3))
     model_name = document.get("distortion_model", "plumb_bob")
-    if model_name not in ROS_MODELS:
+    if not isinstance(model_name, str) or model_name not in ROS_MODELS:
         raise DatasetError(
             f"{path}: distortion_model {model_name!r} is not supported; use one of "
             f"{', '.join(ROS_MODELS)}"
@@ -243,7 +245,7 @@ def _read_ros(path: Path) -> Calibration:
     size = (_integer(path, document, "image_width"), _integer(path, document, "image_height"))
     mount = document.get("mount")
     T_RC = None if mount is None else _mount(path, mount)
-    return Calibration(K, distortion, size, T_RC, str(path))
+    return _checked(Calibration(K, distortion, size, T_RC, str(path)))
 
 
 def _read_opencv(path: Path) -> Calibration:
@@ -252,24 +254,44 @@ def _read_opencv(path: Path) -> Calibration:
     except cv2.error as error:
         raise DatasetError(f"{path}: not an OpenCV FileStorage file ({error.msg})") from None
     try:
-        K = _opencv_matrix(path, storage, "camera_matrix")
-        if K.shape != (3, 3):
-            raise DatasetError(f"{path}: camera_matrix must be 3x3, got {K.shape}")
-        model_node = storage.getNode("distortion_model")
-        model = "pinhole" if model_node.empty() else model_node.string()
-        if model not in ("pinhole", "fisheye"):
-            raise DatasetError(f"{path}: distortion_model {model!r} is not 'pinhole' or 'fisheye'")
-        coefficients = _opencv_matrix(path, storage, "distortion_coefficients").ravel()
-        distortion = _distortion(path, model, coefficients)
-        size = tuple(_opencv_integer(path, storage, key) for key in ("image_width", "image_height"))
-        mount_node = storage.getNode("mount")
-        T_RC = None
-        if not mount_node.empty():
-            mount = {key: mount_node.getNode(key) for key in MOUNT_KEYS}
-            T_RC = _mount(path, {k: (None if n.empty() else n.real()) for k, n in mount.items()})
+        return _opencv_calibration(path, storage)
+    except cv2.error as error:  # a node of the wrong kind (e.g. a matrix whose data do not fit)
+        raise DatasetError(f"{path}: malformed OpenCV FileStorage file ({error.msg})") from None
     finally:
         storage.release()
-    return Calibration(K, distortion, (size[0], size[1]), T_RC, str(path))
+
+
+def _opencv_calibration(path: Path, storage: Any) -> Calibration:
+    K = _opencv_matrix(path, storage, "camera_matrix")
+    if K.shape != (3, 3):
+        raise DatasetError(f"{path}: camera_matrix must be 3x3, got {K.shape}")
+    model_node = storage.getNode("distortion_model")
+    model = "pinhole" if model_node.empty() else model_node.string()
+    if model not in ("pinhole", "fisheye"):
+        raise DatasetError(f"{path}: distortion_model {model!r} is not 'pinhole' or 'fisheye'")
+    coefficients = _opencv_matrix(path, storage, "distortion_coefficients").ravel()
+    distortion = _distortion(path, model, coefficients)
+    width, height = (_opencv_integer(path, storage, key) for key in ("image_width", "image_height"))
+    mount_node = storage.getNode("mount")
+    T_RC = None
+    if not mount_node.empty():
+        if not mount_node.isMap():
+            raise DatasetError(f"{path}: mount must be a mapping with keys {', '.join(MOUNT_KEYS)}")
+        values: dict[str, Any] = {}
+        for key in MOUNT_KEYS:
+            node = mount_node.getNode(key)
+            numeric = not node.empty() and (node.isReal() or node.isInt())
+            values[key] = None if node.empty() else (node.real() if numeric else node.string())
+        T_RC = _mount(path, values)
+    return _checked(Calibration(K, distortion, (width, height), T_RC, str(path)))
+
+
+def _checked(calibration: Calibration) -> Calibration:
+    """``calibration`` if its ``K`` is a pinhole intrinsic matrix, else a :class:`DatasetError`."""
+    problem = intrinsics_problem(calibration.K)
+    if problem is not None:
+        raise DatasetError(f"{calibration.source}: camera_matrix: {problem}")
+    return calibration
 
 
 def _distortion(path: Path, model: str, coefficients: NDArray[np.float64]) -> Distortion | None:

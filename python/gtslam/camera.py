@@ -63,6 +63,11 @@ class Camera:
                 raise TypeError(
                     f"distortion must be a gtslam.Distortion or None, got {self.distortion!r}"
                 )
+            if K[0, 1] != 0.0:
+                raise ValueError(
+                    f"a camera with lens distortion must have no skew (K[0, 1] = {K[0, 1]:g}): "
+                    "OpenCV's distortion models have none"
+                )
             try:
                 self.undistort(image_border(self.width, self.height, OUTLINE_SAMPLES_PER_EDGE))
             except ValueError as error:

@@ -143,6 +143,7 @@ class Dataset:
         sessions: Collection[int] | None = None,
         allow_outside: bool = False,
         calibration: Calibration | None = None,
+        mounting: NDArray[np.float64] | None = None,
     ) -> Dataset:
         """Open the dataset in directory ``path``.
 
@@ -166,6 +167,9 @@ class Dataset:
             ``camera_distortion.txt`` (:func:`gtslam.calibration.read_calibration`); its image
             size, if it has one, must be the images'. Without a mounting of its own it takes
             the dataset's ``camera_pose.txt``.
+        mounting
+            ``T_RC`` (camera body frame, e.g. from ``--mount``) instead of the calibration's
+            and of ``camera_pose.txt``, which is then not read.
 
         Raises
         ------
@@ -192,18 +196,23 @@ class Dataset:
         for file in path_files.values():
             inside.check(file)
         pose_file = root / CAMERA_POSE_FILE
+        has_pose_file = pose_file.exists() or pose_file.is_symlink()
         if calibration is None:
             K = read_intrinsics(inside.check(root / CAMERA_MATRIX_FILE))
-            T_RC = read_mounting(inside.check(pose_file), camera_frame)
+            T_RC = (
+                read_mounting(inside.check(pose_file), camera_frame)
+                if mounting is None
+                else mounting
+            )
             distortion_file = root / CAMERA_DISTORTION_FILE
             distortion = (
                 read_distortion(inside.check(distortion_file))
                 if distortion_file.exists() or distortion_file.is_symlink()
                 else None
             )
-        else:
+        elif mounting is None:
             mounting = calibration.T_RC
-            if mounting is None and (pose_file.exists() or pose_file.is_symlink()):
+            if mounting is None and has_pose_file:
                 mounting = read_mounting(inside.check(pose_file), camera_frame)
 
         listed = {
@@ -215,7 +224,7 @@ class Dataset:
         check_pixels(first.image_path, header, where)
         size, kind = (header.width, header.height), header.kind
         if calibration is None:
-            camera = _camera(K, T_RC, size, distortion, root)
+            camera = _camera(K, T_RC, size, distortion, root, mounting is not None)
         else:
             camera = calibration.camera(size, mounting)
         K = camera.K
@@ -444,9 +453,15 @@ def _camera(
     size: tuple[int, int],
     distortion: Distortion | None,
     root: Path,
+    mounted: bool,
 ) -> Camera:
-    """The dataset's camera; a distortion that cannot be inverted across the images is a
-    :class:`DatasetError` naming the file."""
+    """The dataset's camera (``mounted``: ``T_RC`` given, not read); a distortion that cannot
+    be inverted across the images, or a given mounting that does not look down, is a
+    :class:`DatasetError` naming the file or the mounting."""
+    if mounted:
+        problem = mounting_problem(T_RC, "body")
+        if problem is not None:
+            raise DatasetError(f"the mounting given for {root}: {problem}")
     try:
         return Camera(K, T_RC, *size, distortion)
     except ValueError as error:

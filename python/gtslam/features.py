@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from gtslam.errors import ConfigError
 from gtslam.imagefile import MAX_IMAGE_PIXELS
 from gtslam.imaging import to_gray
-from gtslam.rectify import feature_camera, rectified
+from gtslam.rectify import feature_camera, rectified, unseen_mask
 
 if TYPE_CHECKING:
     from gtslam.camera import Camera
@@ -270,17 +270,30 @@ def extract_features(
     """
     gray = camera_gray(image, camera)
     view = feature_camera(camera, undistort)
-    if view is not camera:
-        gray = rectified(gray, camera)
+    if view is camera:
+        return features_in(gray, camera, orb, mode)
+    return features_in(rectified(gray, camera), view, orb, mode, unseen_mask(camera))
+
+
+def features_in(
+    gray: NDArray[np.uint8],
+    camera: Camera,
+    orb: OrbConfig,
+    mode: Literal["exact", "paper"],
+    mask: NDArray[np.uint8] | None = None,
+) -> Features:
+    """:func:`extract_features` of a gray image of ``camera``'s size whose pixels ``camera``
+    projects (a raw image, or a rectified one with the rectified camera), ORB restricted to
+    ``mask``'s non-zero pixels when given."""
     problem = orb.pyramid_problem(camera.width, camera.height)
     if problem is not None:
         raise ConfigError(problem)
-    keypoints, descriptors = _detector(orb).detectAndCompute(gray, None)
+    keypoints, descriptors = _detector(orb).detectAndCompute(gray, mask)
     # KeyPoint.convert reads every point in C++ (0.04 ms against 0.6 ms for a Python loop).
     pixels = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float64).reshape(-1, 2)
     if descriptors is None:
         descriptors = np.empty((0, 32), dtype=np.uint8)
-    points = view.ground_points(pixels, mode)
+    points = camera.ground_points(pixels, mode)
     return Features(
         points_m=_read_only(np.ascontiguousarray(points, dtype=np.float64)),
         descriptors=_read_only(np.ascontiguousarray(descriptors, dtype=np.uint8)),

@@ -286,16 +286,23 @@ CameraFrame = Literal["body", "optical"]
 def read_intrinsics(path: Path) -> NDArray[np.float64]:
     """Read ``camera_matrix.txt``: a pinhole ``K`` with positive focal lengths."""
     K = read_matrix(path, (3, 3))
+    problem = intrinsics_problem(K)
+    if problem is not None:
+        raise DatasetError(f"{path}: {problem}")
+    return K
+
+
+def intrinsics_problem(K: NDArray[np.float64]) -> str | None:
+    """Why the 3x3 ``K`` is not a pinhole intrinsic matrix with positive focal lengths, or
+    ``None``."""
     if np.abs(K[2] - (0.0, 0.0, 1.0)).max() > 1e-9 or abs(K[1, 0]) > 1e-9:
-        raise DatasetError(
-            f"{path}: K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]; row 2 starts with "
+        return (
+            f"K must be [[fx, s, cx], [0, fy, cy], [0, 0, 1]]; row 2 starts with "
             f"{K[1, 0]:g} and row 3 is {' '.join(f'{v:g}' for v in K[2])}"
         )
     if K[0, 0] <= 0 or K[1, 1] <= 0:
-        raise DatasetError(
-            f"{path}: the focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} must be > 0"
-        )
-    return K
+        return f"the focal lengths fx = {K[0, 0]:g}, fy = {K[1, 1]:g} must be > 0"
+    return None
 
 
 def read_mounting(path: Path, camera_frame: CameraFrame) -> NDArray[np.float64]:

@@ -6,7 +6,8 @@
 plane (``K⁻¹`` applied): :meth:`Distortion.undistort` takes observed pixels to the pixels of the
 ideal pinhole image with the same ``K``, :meth:`Distortion.distort` goes back. The kernels run in
 Rust (crate ``gtslam_geometry``, module ``lens``): the inverse by damped Newton iterations to
-1e-12 on the normalised plane, refusing a pixel where the model folds over.
+1e-12 on the normalised plane, refusing a pixel where the model folds over between the optical
+axis and the solution. ``K`` must have no skew (OpenCV's models have none).
 """
 
 from __future__ import annotations

@@ -11,10 +11,10 @@ from numpy.typing import NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError
-from gtslam.features import camera_gray, extract_features
+from gtslam.features import camera_gray, features_in
 from gtslam.photometric import IdealThumbnails
 from gtslam.records import Observation
-from gtslam.rectify import feature_camera, rectified
+from gtslam.rectify import feature_camera, rectified, unseen_mask
 
 __all__ = ["Observer"]
 
@@ -46,12 +46,11 @@ class Observer:
         try:
             signal.check(image_bgr)
             gray = camera_gray(image_bgr, self._camera)  # converted once, for ORB and thumbnail
+            mask = None
             if self._view is not self._camera:
-                gray = rectified(gray, self._camera)
-            ground = self._config.ground
-            features = extract_features(
-                gray, self._view, self._config.orb, ground.projection, ground.undistort
-            )
+                gray, mask = rectified(gray, self._camera), unseen_mask(self._camera)
+            projection = self._config.ground.projection
+            features = features_in(gray, self._view, self._config.orb, projection, mask)
         except ValueError as error:
             raise FrameError(str(error)) from error
         counts, gray_png = signal.observe(image_bgr)

@@ -25,7 +25,11 @@ from numpy.typing import NDArray
 from gtslam.camera import Camera
 from gtslam.lens import Distortion
 
-__all__ = ["UNDISTORT_MODES", "UndistortMode", "feature_camera", "rectified"]
+__all__ = ["UNDISTORT_MODES", "UndistortMode", "feature_camera", "rectified", "unseen_mask"]
+
+#: Pixels of margin inside the observed image that an ideal pixel's source must keep to count as
+#: seen (bilinear sampling reads one more, and ORB's corner test a few around it).
+SEEN_MARGIN_PX = 3.0
 
 UndistortMode = Literal["image", "keypoints"]
 #: Where lens distortion is removed: from the image before ORB, or from ORB's keypoints.
@@ -49,14 +53,44 @@ def rectified(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
     return np.asarray(cv2.remap(gray, maps[0], maps[1], cv2.INTER_LINEAR), np.uint8)
 
 
+def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
+    """ORB's mask for ``camera``'s rectified image: 0 where the ideal pixel's source lies
+    outside the observed image (a pincushion lens's rectified corners, filled with 0), 255
+    elsewhere; ``None`` when the lens saw every ideal pixel (barrel lenses, fisheyes)."""
+    if camera.distortion is None:
+        return None
+    return _mask(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+
+
+@lru_cache(maxsize=8)
+def _mask(
+    K_bytes: bytes, width: int, height: int, distortion: Distortion
+) -> NDArray[np.uint8] | None:
+    observed = _observed(K_bytes, width, height, distortion)
+    lower, upper = SEEN_MARGIN_PX, np.array([width, height]) - 1 - SEEN_MARGIN_PX
+    seen = ((observed >= lower) & (observed <= upper)).all(axis=1).reshape(height, width)
+    if seen.all():
+        return None
+    mask = np.where(seen, 255, 0).astype(np.uint8)
+    mask.setflags(write=False)
+    return mask
+
+
+def _observed(
+    K_bytes: bytes, width: int, height: int, distortion: Distortion
+) -> NDArray[np.float64]:
+    """The observed pixel of every ideal pixel, row by row: ``(height * width, 2)``."""
+    K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    return distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
+
+
 @lru_cache(maxsize=8)
 def _maps(
     K_bytes: bytes, width: int, height: int, distortion: Distortion
 ) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
     """``cv2.remap``'s fixed-point maps from ideal pixels to observed ones."""
-    K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
+    observed = _observed(K_bytes, width, height, distortion)
     map_u = observed[:, 0].reshape(height, width).astype(np.float32)
     map_v = observed[:, 1].reshape(height, width).astype(np.float32)
     fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)

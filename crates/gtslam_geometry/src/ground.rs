@@ -81,6 +81,11 @@ impl Intrinsics {
         })
     }
 
+    /// The skew `K[0, 1]`.
+    pub fn skew(&self) -> f64 {
+        self.skew
+    }
+
     /// `K⁻¹ [u, v, 1]` without its last component: the pixel on the normalised image plane.
     pub fn normalized(&self, pixel: &Point2<f64>) -> Vector2<f64> {
         let y = (pixel.y - self.cy) / self.fy;

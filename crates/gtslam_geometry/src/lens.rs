@@ -2,8 +2,9 @@
 //! model (equidistant, k1–k4), both on the normalised image plane (`K⁻¹` applied).
 //!
 //! [`Distortion::distort`] is the closed-form forward model (ideal → observed);
-//! [`Distortion::undistort`] inverts it by damped Newton iterations and refuses a point where the
-//! model folds over (a non-positive Jacobian), so a wrong branch is never returned.
+//! [`Distortion::undistort`] inverts it by damped Newton iterations and refuses a solution where
+//! the model folds over on the way from the optical axis (a non-positive Jacobian at the solution
+//! or at [`RAY_CHECKS`] points along its ray), so a branch beyond a fold is not returned.
 
 use std::str::FromStr;
 
@@ -18,6 +19,10 @@ pub const UNDISTORT_TOLERANCE: f64 = 1e-12;
 
 /// Newton iterations after which [`Distortion::undistort`] gives up.
 const MAX_ITERATIONS: usize = 50;
+
+/// Points between the optical axis and a solution of [`Distortion::undistort`] at which the
+/// model must not fold over (its Jacobian's determinant stays positive).
+pub const RAY_CHECKS: u32 = 8;
 
 /// The distortion model families, named as in OpenCV.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -113,15 +118,17 @@ impl Distortion {
     }
 
     /// The ideal normalised point whose distortion is `observed`, or `None` when Newton's
-    /// method does not reach [`UNDISTORT_TOLERANCE`] or ends where the model folds over (the
-    /// Jacobian's determinant is not positive: the lens does not map that region one to one).
+    /// method does not reach [`UNDISTORT_TOLERANCE`] or the model folds over between the optical
+    /// axis and the solution (the Jacobian's determinant is not positive there, checked at the
+    /// solution and at [`RAY_CHECKS`] points along its ray: the lens does not map that region
+    /// one to one, and the solution may lie on a branch beyond the fold).
     pub fn undistort(&self, observed: &Vector2<f64>) -> Option<Vector2<f64>> {
         let mut x = *observed;
         let (mut value, mut jacobian) = self.forward(&x)?;
         let mut residual = (value - observed).norm();
         for _ in 0..MAX_ITERATIONS {
             if residual <= UNDISTORT_TOLERANCE * (1.0 + observed.norm()) {
-                return (jacobian.determinant() > 0.0).then_some(x);
+                return (jacobian.determinant() > 0.0 && self.one_to_one_along(&x)).then_some(x);
             }
             let step = jacobian.lu().solve(&(value - observed))?;
             // Halve the step until the residual falls (damping keeps the iteration on the
@@ -143,6 +150,18 @@ impl Distortion {
             }
         }
         None
+    }
+}
+
+impl Distortion {
+    /// Whether the Jacobian's determinant is positive at [`RAY_CHECKS`] points from the optical
+    /// axis to `x`.
+    fn one_to_one_along(&self, x: &Vector2<f64>) -> bool {
+        (1..RAY_CHECKS).all(|i| {
+            let point = x * (f64::from(i) / f64::from(RAY_CHECKS));
+            self.forward(&point)
+                .is_some_and(|(_, jacobian)| jacobian.determinant() > 0.0)
+        })
     }
 }
 
@@ -204,12 +223,20 @@ pub struct Lens {
 }
 
 impl Lens {
-    /// The lens of a camera with intrinsics `intrinsics`.
-    pub fn new(intrinsics: Intrinsics, distortion: Distortion) -> Self {
-        Self {
+    /// The lens of a camera with intrinsics `intrinsics`, which must have no skew (OpenCV's
+    /// distortion models have none: `K[0, 1]` would shift undistorted pixels).
+    pub fn new(intrinsics: Intrinsics, distortion: Distortion) -> Result<Self, GeometryError> {
+        if intrinsics.skew() != 0.0 {
+            return Err(GeometryError::InvalidIntrinsics {
+                reason: "a camera with lens distortion must have no skew (K[0, 1] = 0), as \
+                         OpenCV's distortion models"
+                    .to_owned(),
+            });
+        }
+        Ok(Self {
             intrinsics,
             distortion,
-        }
+        })
     }
 
     /// The ideal pixel of every observed pixel, or the error naming the first pixel that is not
@@ -316,6 +343,28 @@ mod tests {
     }
 
     #[test]
+    fn a_branch_beyond_a_fold_is_refused() -> Result<(), GeometryError> {
+        // r (1 - 0.5 r² + 0.1 r⁴) rises to r = 1, falls until r = √2, then rises again: an
+        // observed radius of 0.7 has a root beyond the fold (r ≈ 1.74) as well as none before.
+        let lens = Distortion::new(LensModel::Pinhole, &[-0.5, 0.1, 0.0, 0.0])?;
+        for radius in [0.62, 0.7, 1.2] {
+            assert!(
+                lens.undistort(&Vector2::new(radius, 0.0)).is_none(),
+                "{radius}"
+            );
+        }
+        assert!(lens.undistort(&Vector2::new(0.5, 0.0)).is_some());
+        Ok(())
+    }
+
+    #[test]
+    fn skew_is_refused_with_a_lens() -> Result<(), GeometryError> {
+        let k = Matrix3::new(900.0, 5.0, 600.0, 0.0, 900.0, 350.0, 0.0, 0.0, 1.0);
+        assert!(Lens::new(Intrinsics::new(&k)?, lenses()[0]).is_err());
+        Ok(())
+    }
+
+    #[test]
     fn coefficient_counts_and_models_are_checked() {
         assert!(Distortion::new(LensModel::Pinhole, &[0.0; 3]).is_err());
         assert!(Distortion::new(LensModel::Pinhole, &[0.0; 6]).is_err());
@@ -328,7 +377,7 @@ mod tests {
     #[test]
     fn pixels_round_trip_and_name_the_bad_one() -> Result<(), GeometryError> {
         let k = Matrix3::new(918.6, 0.0, 633.8, 0.0, 919.9, 353.1, 0.0, 0.0, 1.0);
-        let lens = Lens::new(Intrinsics::new(&k)?, lenses()[0]);
+        let lens = Lens::new(Intrinsics::new(&k)?, lenses()[0])?;
         let pixels = [Point2::new(0.0, 0.0), Point2::new(1265.0, 710.0)];
         let ideal = lens.undistort_pixels(&pixels)?;
         let back = lens.distort_pixels(&ideal)?;

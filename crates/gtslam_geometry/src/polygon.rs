@@ -302,7 +302,7 @@ pub fn overlap_areas<P: AsRef<[Point2<f64>]>>(
 }
 
 /// Checks that `vertices` (finite, 3 to [`MAX_POLYGON_VERTICES`]) trace a simple polygon: no
-/// two non-adjacent edges cross or touch, no two adjacent edges fold back onto each other.
+/// two non-adjacent edges cross or touch (a repeated vertex counts as touching).
 fn check_simple(vertices: &[Point2<f64>]) -> Result<(), PolygonProblem> {
     let n = vertices.len();
     if n < 3 {

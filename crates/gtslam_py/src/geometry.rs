@@ -84,7 +84,7 @@ fn lens(k: &Bound<'_, PyAny>, model: &str, coefficients: &Bound<'_, PyAny>) -> P
     let model = model.parse::<LensModel>().into_py_result()?;
     let coefficients = convert::vector_f64(coefficients, "coefficients")?;
     let distortion = Distortion::new(model, &coefficients).into_py_result()?;
-    Ok(Lens::new(intrinsics, distortion))
+    Lens::new(intrinsics, distortion).into_py_result()
 }
 
 #[allow(non_snake_case)]

@@ -122,21 +122,20 @@ def add_camera_options(parser: argparse.ArgumentParser) -> None:
 def open_dataset(args: argparse.Namespace) -> Dataset:
     """The dataset of ``args.dataset`` with the camera of ``--camera`` / ``--mount``, if
     given."""
-    from dataclasses import replace
-
     from gtslam.calibration import parse_mount, read_calibration
     from gtslam.dataset import Dataset
     from gtslam.errors import ConfigError
 
-    calibration = None
-    if args.camera is not None or args.mount is not None:
-        calibration = read_calibration(args.dataset if args.camera is None else args.camera)
-        if args.mount is not None:
-            try:
-                calibration = replace(calibration, T_RC=parse_mount(args.mount))
-            except ValueError as error:
-                raise ConfigError(str(error)) from None
-    return Dataset.open(args.dataset, allow_outside=args.allow_outside, calibration=calibration)
+    mounting = None
+    if args.mount is not None:
+        try:
+            mounting = parse_mount(args.mount)
+        except ValueError as error:
+            raise ConfigError(str(error)) from None
+    calibration = None if args.camera is None else read_calibration(args.camera, mounting is None)
+    return Dataset.open(
+        args.dataset, allow_outside=args.allow_outside, calibration=calibration, mounting=mounting
+    )
 
 
 def add_priors_option(parser: argparse.ArgumentParser) -> None:

@@ -69,8 +69,8 @@ TINY_RIG = replace(
 )
 
 #: A wide lens that is not rectified: the paper's camera with strong barrel distortion (k1 = -0.3,
-#: k2 = 0.1 keeps it one to one over the whole image) and a little decentring. It sees about 55 %
-#: more floor than the rectified camera with the same K, whose corners it pulls in by 19 %.
+#: k2 = 0.1 keeps it one to one over the whole image) and a little decentring. It sees 35 % more
+#: floor than the rectified camera with the same K, whose corners it pulls in by 19 %.
 WIDE_LENS = Distortion("pinhole", (-0.3, 0.1, 0.0005, -0.0003))
 #: A fisheye (equidistant) lens on the paper's camera: about 45° off axis at the corners.
 FISHEYE_LENS = Distortion("fisheye", (0.03, -0.01, 0.002, -0.0005))
