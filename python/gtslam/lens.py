@@ -6,8 +6,9 @@
 plane (``K⁻¹`` applied): :meth:`Distortion.undistort` takes observed pixels to the pixels of the
 ideal pinhole image with the same ``K``, :meth:`Distortion.distort` goes back. The kernels run in
 Rust (crate ``gtslam_geometry``, module ``lens``): the inverse by damped Newton iterations to
-1e-12 on the normalised plane, refusing a pixel where the model folds over between the optical
-axis and the solution. ``K`` must have no skew (OpenCV's models have none).
+1e-12 on the normalised plane, refusing a pixel where the model folds over or whose solution
+lies beyond the radius where the model first folds. ``K`` must have no skew (OpenCV's models
+have none).
 """
 
 from __future__ import annotations

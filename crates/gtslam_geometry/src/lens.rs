@@ -3,8 +3,8 @@
 //!
 //! [`Distortion::distort`] is the closed-form forward model (ideal → observed);
 //! [`Distortion::undistort`] inverts it by damped Newton iterations and refuses a solution where
-//! the model folds over on the way from the optical axis (a non-positive Jacobian at the solution
-//! or at [`RAY_CHECKS`] points along its ray), so a branch beyond a fold is not returned.
+//! the model folds over (a non-positive Jacobian) or that lies beyond the radius where its radial
+//! part first folds ([`Distortion::fold_radius`]), so a branch beyond a fold is not returned.
 
 use std::str::FromStr;
 
@@ -20,9 +20,11 @@ pub const UNDISTORT_TOLERANCE: f64 = 1e-12;
 /// Newton iterations after which [`Distortion::undistort`] gives up.
 const MAX_ITERATIONS: usize = 50;
 
-/// Points between the optical axis and a solution of [`Distortion::undistort`] at which the
-/// model must not fold over (its Jacobian's determinant stays positive).
-pub const RAY_CHECKS: u32 = 8;
+/// Largest normalised radius [`Distortion::fold_radius`] searches (about 84° off axis).
+const MAX_RADIUS: f64 = 10.0;
+
+/// Step of [`Distortion::fold_radius`]'s scan before bisection.
+const RADIUS_STEP: f64 = 0.01;
 
 /// The distortion model families, named as in OpenCV.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -118,17 +120,26 @@ impl Distortion {
     }
 
     /// The ideal normalised point whose distortion is `observed`, or `None` when Newton's
-    /// method does not reach [`UNDISTORT_TOLERANCE`] or the model folds over between the optical
-    /// axis and the solution (the Jacobian's determinant is not positive there, checked at the
-    /// solution and at [`RAY_CHECKS`] points along its ray: the lens does not map that region
-    /// one to one, and the solution may lie on a branch beyond the fold).
+    /// method does not reach [`UNDISTORT_TOLERANCE`], ends where the model folds over (the
+    /// Jacobian's determinant is not positive: the lens does not map that region one to one)
+    /// or beyond [`fold_radius`](Self::fold_radius) (a branch past a fold).
     pub fn undistort(&self, observed: &Vector2<f64>) -> Option<Vector2<f64>> {
+        self.undistort_within(observed, self.fold_radius())
+    }
+
+    /// [`undistort`](Self::undistort) with the fold radius given (computed once per lens).
+    pub fn undistort_within(
+        &self,
+        observed: &Vector2<f64>,
+        max_radius: f64,
+    ) -> Option<Vector2<f64>> {
         let mut x = *observed;
         let (mut value, mut jacobian) = self.forward(&x)?;
         let mut residual = (value - observed).norm();
         for _ in 0..MAX_ITERATIONS {
             if residual <= UNDISTORT_TOLERANCE * (1.0 + observed.norm()) {
-                return (jacobian.determinant() > 0.0 && self.one_to_one_along(&x)).then_some(x);
+                let one_to_one = jacobian.determinant() > 0.0 && x.norm() < max_radius;
+                return one_to_one.then_some(x);
             }
             let step = jacobian.lu().solve(&(value - observed))?;
             // Halve the step until the residual falls (damping keeps the iteration on the
@@ -154,14 +165,53 @@ impl Distortion {
 }
 
 impl Distortion {
-    /// Whether the Jacobian's determinant is positive at [`RAY_CHECKS`] points from the optical
-    /// axis to `x`.
-    fn one_to_one_along(&self, x: &Vector2<f64>) -> bool {
-        (1..RAY_CHECKS).all(|i| {
-            let point = x * (f64::from(i) / f64::from(RAY_CHECKS));
-            self.forward(&point)
-                .is_some_and(|(_, jacobian)| jacobian.determinant() > 0.0)
-        })
+    /// The normalised radius where the radial part of the model first stops increasing (the
+    /// derivative of the distorted radius by the ideal one reaches 0), searched up to
+    /// 10 (about 84° off axis; `f64::INFINITY` when it never does there). Tangential terms are
+    /// left out: the determinant checked at each solution covers them.
+    pub fn fold_radius(&self) -> f64 {
+        let increasing = |r: f64| self.radial_slope(r) > 0.0;
+        let steps = (MAX_RADIUS / RADIUS_STEP) as u32;
+        let Some(first) = (1..=steps).find(|&i| !increasing(f64::from(i) * RADIUS_STEP)) else {
+            return f64::INFINITY;
+        };
+        let (mut low, mut high) = (
+            f64::from(first - 1) * RADIUS_STEP,
+            f64::from(first) * RADIUS_STEP,
+        );
+        for _ in 0..40 {
+            let middle = 0.5 * (low + high);
+            if increasing(middle) {
+                low = middle;
+            } else {
+                high = middle;
+            }
+        }
+        low
+    }
+
+    /// The derivative of the distorted radius by the ideal radius `r` of the radial part.
+    fn radial_slope(&self, r: f64) -> f64 {
+        match *self {
+            Self::Pinhole { k, .. } => {
+                let r2 = r * r;
+                let num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]));
+                let den = 1.0 + r2 * (k[3] + r2 * (k[4] + r2 * k[5]));
+                if den <= 0.0 {
+                    return -1.0;
+                }
+                let num_d = k[0] + r2 * (2.0 * k[1] + 3.0 * r2 * k[2]);
+                let den_d = k[3] + r2 * (2.0 * k[4] + 3.0 * r2 * k[5]);
+                num / den + 2.0 * r2 * (num_d * den - num * den_d) / (den * den)
+            }
+            Self::Fisheye { k } => {
+                let theta = r.atan();
+                let t2 = theta * theta;
+                let poly_d = 1.0
+                    + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
+                poly_d / (1.0 + r * r)
+            }
+        }
     }
 }
 
@@ -220,6 +270,8 @@ fn fisheye(k: &[f64; 4], x: &Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
 pub struct Lens {
     intrinsics: Intrinsics,
     distortion: Distortion,
+    /// [`Distortion::fold_radius`], computed once.
+    fold_radius: f64,
 }
 
 impl Lens {
@@ -236,6 +288,7 @@ impl Lens {
         Ok(Self {
             intrinsics,
             distortion,
+            fold_radius: distortion.fold_radius(),
         })
     }
 
@@ -245,7 +298,9 @@ impl Lens {
         &self,
         pixels: &[Point2<f64>],
     ) -> Result<Vec<Point2<f64>>, GeometryError> {
-        self.map_pixels(pixels, |n| self.distortion.undistort(n))
+        self.map_pixels(pixels, |n| {
+            self.distortion.undistort_within(n, self.fold_radius)
+        })
     }
 
     /// The observed pixel of every ideal pixel (the forward model), or the error naming the
@@ -354,6 +409,19 @@ mod tests {
             );
         }
         assert!(lens.undistort(&Vector2::new(0.5, 0.0)).is_some());
+        Ok(())
+    }
+
+    #[test]
+    fn fold_radii() -> Result<(), GeometryError> {
+        // r (1 - 0.3 r²) folds at r = 1/√0.9; with k2 = 0.1 it never does (1 - 0.9 r² + 0.5 r⁴
+        // has no real root); the equidistant model without coefficients never folds.
+        let pure = Distortion::new(LensModel::Pinhole, &[-0.3, 0.0, 0.0, 0.0])?;
+        assert!((pure.fold_radius() - 1.0 / 0.9_f64.sqrt()).abs() < 1e-9);
+        let wide = Distortion::new(LensModel::Pinhole, &[-0.3, 0.1, 0.0, 0.0])?;
+        assert!(wide.fold_radius().is_infinite());
+        let fisheye = Distortion::new(LensModel::Fisheye, &[0.0; 4])?;
+        assert!(fisheye.fold_radius().is_infinite());
         Ok(())
     }
 
