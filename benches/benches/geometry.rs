@@ -52,17 +52,22 @@ fn scattered(count: usize, seed: u64) -> Vec<[Point2<f64>; 4]> {
         .collect()
 }
 
-fn bench_projection(c: &mut Criterion) {
-    let camera = camera();
-    let mut rng = SplitMix64::new(7);
-    let pixels: Vec<Point2<f64>> = (0..1000)
+/// `count` pixels uniformly over the image.
+fn random_pixels(count: usize, seed: u64) -> Vec<Point2<f64>> {
+    let mut rng = SplitMix64::new(seed);
+    (0..count)
         .map(|_| {
             Point2::new(
                 f64::from(WIDTH) * rng.uniform(),
                 f64::from(HEIGHT) * rng.uniform(),
             )
         })
-        .collect();
+        .collect()
+}
+
+fn bench_projection(c: &mut Criterion) {
+    let camera = camera();
+    let pixels = random_pixels(1000, 7);
     let mut group = c.benchmark_group("ground_points");
     for (name, mode) in [
         ("exact_1000", ProjectionMode::Exact),
@@ -102,15 +107,7 @@ fn bench_lens(c: &mut Criterion) {
     let distortion = Distortion::new(LensModel::Pinhole, &[-0.3, 0.1, 0.0005, -0.0003])
         .expect("valid coefficients");
     let lens = Lens::new(Intrinsics::new(&k).expect("valid K"), distortion).expect("no skew");
-    let mut rng = SplitMix64::new(5);
-    let pixels: Vec<Point2<f64>> = (0..1000)
-        .map(|_| {
-            Point2::new(
-                f64::from(WIDTH) * rng.uniform(),
-                f64::from(HEIGHT) * rng.uniform(),
-            )
-        })
-        .collect();
+    let pixels = random_pixels(1000, 5);
     c.bench_function("undistort_pixels_1000", |b| {
         b.iter(|| lens.undistort_pixels(black_box(&pixels)));
     });

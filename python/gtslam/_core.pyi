@@ -15,7 +15,6 @@ __all__ = [
     "RobustEstimate",
     "Vocabulary",
     "__version__",
-    "distort_pixels",
     "estimate_transform",
     "footprint",
     "ground_points",
@@ -25,11 +24,11 @@ __all__ = [
     "kl_divergence",
     "kld_score",
     "kld_score_counts",
+    "lens_pixels",
     "match_ratio",
     "overlap_area",
     "overlap_areas",
     "simple_overlap_area",
-    "undistort_pixels",
 ]
 
 __version__: str
@@ -89,17 +88,12 @@ def footprint(
 def overlap_area(poly_a: NDArray[np.float64], poly_b: NDArray[np.float64]) -> float: ...
 def overlap_areas(poly: NDArray[np.float64], polys: NDArray[np.float64]) -> NDArray[np.float64]: ...
 def simple_overlap_area(poly_a: NDArray[np.float64], poly_b: NDArray[np.float64]) -> float: ...
-def undistort_pixels(
+def lens_pixels(
     pixels: NDArray[np.float64],
     K: NDArray[np.float64],
     model: Literal["pinhole", "fisheye"],
     coefficients: NDArray[np.float64],
-) -> NDArray[np.float64]: ...
-def distort_pixels(
-    pixels: NDArray[np.float64],
-    K: NDArray[np.float64],
-    model: Literal["pinhole", "fisheye"],
-    coefficients: NDArray[np.float64],
+    undistort: bool,
 ) -> NDArray[np.float64]: ...
 
 # --- estimate ------------------------------------------------------------------------------

@@ -75,14 +75,15 @@ class Distortion:
 
         ``ValueError`` names the first pixel that is not finite or where the model folds over.
         """
-        return _core.undistort_pixels(
-            as_float64(pixels, "pixels"), as_float64(K, "K"), self.model, self.as_array()
-        )
+        return self._map(pixels, K, undistort=True)
 
     def distort(self, pixels: Any, K: Any) -> NDArray[np.float64]:
         """The observed pixels of ``(N, 2)`` ideal pinhole pixels (the forward model)."""
-        return _core.distort_pixels(
-            as_float64(pixels, "pixels"), as_float64(K, "K"), self.model, self.as_array()
+        return self._map(pixels, K, undistort=False)
+
+    def _map(self, pixels: Any, K: Any, undistort: bool) -> NDArray[np.float64]:
+        return _core.lens_pixels(
+            as_float64(pixels, "pixels"), as_float64(K, "K"), self.model, self.as_array(), undistort
         )
 
     def __str__(self) -> str:

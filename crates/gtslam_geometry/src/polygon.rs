@@ -39,6 +39,25 @@ pub(crate) fn signed_area(vertices: &[Point2<f64>]) -> f64 {
     0.5 * twice
 }
 
+/// Checks a polygon's vertex count (3 to [`MAX_POLYGON_VERTICES`]) and that every vertex is
+/// finite.
+fn check_vertices(vertices: &[Point2<f64>]) -> Result<(), PolygonProblem> {
+    let n = vertices.len();
+    if n < 3 {
+        return Err(PolygonProblem::TooFewVertices(n));
+    }
+    if n > MAX_POLYGON_VERTICES {
+        return Err(PolygonProblem::TooManyVertices(n));
+    }
+    match vertices
+        .iter()
+        .position(|p| !(p.x.is_finite() && p.y.is_finite()))
+    {
+        Some(i) => Err(PolygonProblem::NonFiniteVertex(i)),
+        None => Ok(()),
+    }
+}
+
 /// A validated convex polygon, borrowed.
 #[derive(Debug, Clone, Copy)]
 struct Convex<'a> {
@@ -57,19 +76,7 @@ impl<'a> Convex<'a> {
     /// Repeated vertices and collinear vertices on an edge are allowed; so is a polygon whose
     /// vertices all lie on one line (its area is zero).
     fn new(vertices: &'a [Point2<f64>]) -> Result<Self, PolygonProblem> {
-        let n = vertices.len();
-        if n < 3 {
-            return Err(PolygonProblem::TooFewVertices(n));
-        }
-        if n > MAX_POLYGON_VERTICES {
-            return Err(PolygonProblem::TooManyVertices(n));
-        }
-        if let Some(i) = vertices
-            .iter()
-            .position(|p| !(p.x.is_finite() && p.y.is_finite()))
-        {
-            return Err(PolygonProblem::NonFiniteVertex(i));
-        }
+        check_vertices(vertices)?;
         let (min, max) = vertices
             .iter()
             .fold((vertices[0], vertices[0]), |(lo, hi), p| {
@@ -304,19 +311,8 @@ pub fn overlap_areas<P: AsRef<[Point2<f64>]>>(
 /// Checks that `vertices` (finite, 3 to [`MAX_POLYGON_VERTICES`]) trace a simple polygon: no
 /// two non-adjacent edges cross or touch (a repeated vertex counts as touching).
 fn check_simple(vertices: &[Point2<f64>]) -> Result<(), PolygonProblem> {
+    check_vertices(vertices)?;
     let n = vertices.len();
-    if n < 3 {
-        return Err(PolygonProblem::TooFewVertices(n));
-    }
-    if n > MAX_POLYGON_VERTICES {
-        return Err(PolygonProblem::TooManyVertices(n));
-    }
-    if let Some(i) = vertices
-        .iter()
-        .position(|p| !(p.x.is_finite() && p.y.is_finite()))
-    {
-        return Err(PolygonProblem::NonFiniteVertex(i));
-    }
     let edge = |i: usize| (vertices[i], vertices[(i + 1) % n]);
     for i in 0..n {
         for j in i + 2..n {

@@ -1,5 +1,5 @@
-//! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `undistort_pixels`,
-//! `distort_pixels`, `overlap_area`, `overlap_areas`, `simple_overlap_area`.
+//! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `lens_pixels` (undistort or
+//! distort), `overlap_area`, `overlap_areas`, `simple_overlap_area`.
 
 use gtslam_geometry::{
     footprint, overlap_area, overlap_areas, simple_overlap_area, Distortion, FloorCamera,
@@ -88,37 +88,27 @@ fn lens(k: &Bound<'_, PyAny>, model: &str, coefficients: &Bound<'_, PyAny>) -> P
 }
 
 #[allow(non_snake_case)]
-#[pyfunction(name = "undistort_pixels")]
-fn undistort_pixels_py<'py>(
+#[pyfunction(name = "lens_pixels", signature = (pixels, K, model, coefficients, undistort))]
+fn lens_pixels_py<'py>(
     py: Python<'py>,
     pixels: &Bound<'py, PyAny>,
     K: &Bound<'py, PyAny>,
     model: &str,
     coefficients: &Bound<'py, PyAny>,
+    undistort: bool,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let pixels = convert::points(pixels, "pixels")?;
     let lens = lens(K, model, coefficients)?;
-    let ideal = py
-        .detach(|| lens.undistort_pixels(&pixels))
+    let mapped = py
+        .detach(|| {
+            if undistort {
+                lens.undistort_pixels(&pixels)
+            } else {
+                lens.distort_pixels(&pixels)
+            }
+        })
         .into_py_result()?;
-    Ok(points_array(py, &ideal))
-}
-
-#[allow(non_snake_case)]
-#[pyfunction(name = "distort_pixels")]
-fn distort_pixels_py<'py>(
-    py: Python<'py>,
-    pixels: &Bound<'py, PyAny>,
-    K: &Bound<'py, PyAny>,
-    model: &str,
-    coefficients: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let pixels = convert::points(pixels, "pixels")?;
-    let lens = lens(K, model, coefficients)?;
-    let observed = py
-        .detach(|| lens.distort_pixels(&pixels))
-        .into_py_result()?;
-    Ok(points_array(py, &observed))
+    Ok(points_array(py, &mapped))
 }
 
 #[pyfunction(name = "simple_overlap_area")]
@@ -179,7 +169,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(overlap_area_py, m)?)?;
     m.add_function(wrap_pyfunction!(overlap_areas_py, m)?)?;
     m.add_function(wrap_pyfunction!(simple_overlap_area_py, m)?)?;
-    m.add_function(wrap_pyfunction!(undistort_pixels_py, m)?)?;
-    m.add_function(wrap_pyfunction!(distort_pixels_py, m)?)?;
+    m.add_function(wrap_pyfunction!(lens_pixels_py, m)?)?;
     Ok(())
 }
