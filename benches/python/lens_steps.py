@@ -22,6 +22,7 @@ from gtslam.config import Config
 from gtslam.dataset import Dataset, Frame
 from gtslam.features import Features, extract_features
 from gtslam.matching import match_features
+from gtslam.rectify import rectified
 from gtslam.registration import robust_fit
 from gtslam.se2 import between
 
@@ -38,13 +39,17 @@ def features_of(frame: Frame, dataset: Dataset, variant: str, config: Config) ->
         ideal = camera.undistort(found.keypoints_px)
         keep = ((ideal >= 0) & (ideal < (camera.width, camera.height))).all(axis=1)
         return Features(found.points_m[keep], found.descriptors[keep], found.keypoints_px[keep])
-    u, v = np.meshgrid(np.arange(camera.width, dtype=float), np.arange(camera.height, dtype=float))
-    observed = camera.distortion.distort(np.column_stack([u.ravel(), v.ravel()]), camera.K)
-    map_u = observed[:, 0].reshape(u.shape).astype(np.float32)
-    map_v = observed[:, 1].reshape(u.shape).astype(np.float32)
-    sampling = cv2.INTER_NEAREST if variant == "nearest" else cv2.INTER_LINEAR
     gray = cv2.cvtColor(frame.image(), cv2.COLOR_BGR2GRAY)
-    ideal_gray = np.asarray(cv2.remap(gray, map_u, map_v, sampling), np.uint8)
+    if variant == "image":
+        ideal_gray = rectified(gray, camera)  # what gtslam does
+    else:  # the same map, sampled at the nearest pixel
+        u, v = np.meshgrid(
+            np.arange(camera.width, dtype=float), np.arange(camera.height, dtype=float)
+        )
+        observed = camera.distortion.distort(np.column_stack([u.ravel(), v.ravel()]), camera.K)
+        map_u = observed[:, 0].reshape(u.shape).astype(np.float32)
+        map_v = observed[:, 1].reshape(u.shape).astype(np.float32)
+        ideal_gray = np.asarray(cv2.remap(gray, map_u, map_v, cv2.INTER_NEAREST), np.uint8)
     return extract_features(ideal_gray, replace(camera, distortion=None), config.orb)
 
 

@@ -29,9 +29,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.camera import Camera
-
-if TYPE_CHECKING:
-    from gtslam.calibration import Calibration
 from gtslam.errors import DatasetError, printable
 from gtslam.imagefile import NATIVE_KIND, check_pixels, load_image, read_header
 from gtslam.layout import (
@@ -55,6 +52,9 @@ from gtslam.layout import (
 )
 from gtslam.lens import Distortion
 from gtslam.outputs import OutputFolder
+
+if TYPE_CHECKING:
+    from gtslam.calibration import Calibration
 
 __all__ = ["Dataset", "Frame", "Session"]
 

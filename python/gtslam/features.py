@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from gtslam.errors import ConfigError
 from gtslam.imagefile import MAX_IMAGE_PIXELS
 from gtslam.imaging import to_gray
-from gtslam.rectify import feature_camera, rectified, unseen_mask
+from gtslam.rectify import feature_camera, feature_image
 
 if TYPE_CHECKING:
     from gtslam.camera import Camera
@@ -268,11 +268,9 @@ def extract_features(
     ConfigError
         ``orb``'s pyramid does not fit the image (:meth:`OrbConfig.pyramid_problem`).
     """
-    gray = camera_gray(image, camera)
     view = feature_camera(camera, undistort)
-    if view is camera:
-        return features_in(gray, camera, orb, mode)
-    return features_in(rectified(gray, camera), view, orb, mode, unseen_mask(camera))
+    gray, mask = feature_image(camera_gray(image, camera), camera, view)
+    return features_in(gray, view, orb, mode, mask)
 
 
 def features_in(

@@ -14,7 +14,7 @@ from gtslam.errors import FrameError
 from gtslam.features import camera_gray, features_in
 from gtslam.photometric import IdealThumbnails
 from gtslam.records import Observation
-from gtslam.rectify import feature_camera, rectified, unseen_mask
+from gtslam.rectify import feature_camera, feature_image
 
 __all__ = ["Observer"]
 
@@ -45,10 +45,10 @@ class Observer:
         signal = self._config.policy.signal
         try:
             signal.check(image_bgr)
-            gray = camera_gray(image_bgr, self._camera)  # converted once, for ORB and thumbnail
-            mask = None
-            if self._view is not self._camera:
-                gray, mask = rectified(gray, self._camera), unseen_mask(self._camera)
+            # Converted (and rectified) once, for ORB and the thumbnail.
+            gray, mask = feature_image(
+                camera_gray(image_bgr, self._camera), self._camera, self._view
+            )
             projection = self._config.ground.projection
             features = features_in(gray, self._view, self._config.orb, projection, mask)
         except ValueError as error:

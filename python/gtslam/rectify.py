@@ -4,7 +4,7 @@ ORB run on a distorted image localises a floor point inconsistently from frame t
 changes the local scale and shape of its neighbourhood as it crosses the image, so the point is
 found at other pyramid levels and with another sub-pixel bias. Measured on ``small-distorted``
 (seed 1, consecutive frames of two sessions registered alone, against ground truth): median
-step error 0.188 mm with keypoints undistorted after detection, 0.133 mm with the image
+step error 0.188 mm with keypoints undistorted after detection, 0.130 mm with the image
 rectified first, 0.126 mm for the same floor seen through a rectified camera.
 ``ground.undistort = "image"`` (the default) therefore rectifies the gray image before ORB;
 ``"keypoints"`` detects on the raw image and undistorts the keypoints (cheaper, less accurate).
@@ -25,7 +25,14 @@ from numpy.typing import NDArray
 from gtslam.camera import Camera
 from gtslam.lens import Distortion
 
-__all__ = ["UNDISTORT_MODES", "UndistortMode", "feature_camera", "rectified", "unseen_mask"]
+__all__ = [
+    "UNDISTORT_MODES",
+    "UndistortMode",
+    "feature_camera",
+    "feature_image",
+    "rectified",
+    "unseen_mask",
+]
 
 #: Pixels of margin inside the observed image that an ideal pixel's source must keep to count as
 #: seen (bilinear sampling reads one more, and ORB's corner test a few around it).
@@ -44,13 +51,24 @@ def feature_camera(camera: Camera, undistort: UndistortMode) -> Camera:
     return replace(camera, distortion=None)
 
 
+def feature_image(
+    gray: NDArray[np.uint8], camera: Camera, view: Camera
+) -> tuple[NDArray[np.uint8], NDArray[np.uint8] | None]:
+    """The gray image ORB looks at for features in ``view``'s pixels (:func:`feature_camera`),
+    with ORB's mask: ``gray`` itself and no mask when ``view`` is ``camera``, else the rectified
+    image and :func:`unseen_mask`."""
+    if view is camera:
+        return gray, None
+    return rectified(gray, camera), unseen_mask(camera)
+
+
 def rectified(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
     """``camera``'s gray image resampled (bilinearly) to its ideal pinhole image; ideal pixels
     the lens never saw are 0. ``gray`` itself for a rectified camera."""
     if camera.distortion is None:
         return gray
-    maps = _maps(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
-    return np.asarray(cv2.remap(gray, maps[0], maps[1], cv2.INTER_LINEAR), np.uint8)
+    fixed, fraction, _ = _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+    return np.asarray(cv2.remap(gray, fixed, fraction, cv2.INTER_LINEAR), np.uint8)
 
 
 def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
@@ -59,39 +77,25 @@ def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
     elsewhere; ``None`` when the lens saw every ideal pixel (barrel lenses, fisheyes)."""
     if camera.distortion is None:
         return None
-    return _mask(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+    return _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)[2]
 
 
 @lru_cache(maxsize=8)
-def _mask(
+def _tables(
     K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> NDArray[np.uint8] | None:
-    observed = _observed(K_bytes, width, height, distortion)
-    lower, upper = SEEN_MARGIN_PX, np.array([width, height]) - 1 - SEEN_MARGIN_PX
-    seen = ((observed >= lower) & (observed <= upper)).all(axis=1).reshape(height, width)
-    if seen.all():
-        return None
-    mask = np.where(seen, 255, 0).astype(np.uint8)
-    mask.setflags(write=False)
-    return mask
-
-
-def _observed(
-    K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> NDArray[np.float64]:
-    """The observed pixel of every ideal pixel, row by row: ``(height * width, 2)``."""
+) -> tuple[NDArray[np.int16], NDArray[np.uint16], NDArray[np.uint8] | None]:
+    """``cv2.remap``'s fixed-point maps from ideal pixels to observed ones, and
+    :func:`unseen_mask`, from one pass of the lens over every ideal pixel."""
     K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
-    return distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
-
-
-@lru_cache(maxsize=8)
-def _maps(
-    K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
-    """``cv2.remap``'s fixed-point maps from ideal pixels to observed ones."""
-    observed = _observed(K_bytes, width, height, distortion)
+    observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
     map_u = observed[:, 0].reshape(height, width).astype(np.float32)
     map_v = observed[:, 1].reshape(height, width).astype(np.float32)
     fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
-    return np.asarray(fixed), np.asarray(fraction)
+    lower, upper = SEEN_MARGIN_PX, np.array([width, height]) - 1 - SEEN_MARGIN_PX
+    seen = ((observed >= lower) & (observed <= upper)).all(axis=1).reshape(height, width)
+    mask = None
+    if not seen.all():
+        mask = np.where(seen, 255, 0).astype(np.uint8)
+        mask.setflags(write=False)
+    return np.asarray(fixed), np.asarray(fraction), mask

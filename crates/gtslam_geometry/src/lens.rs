@@ -127,7 +127,7 @@ impl Distortion {
         self.undistort_within(observed, self.fold_radius())
     }
 
-    /// [`undistort`](Self::undistort) with the fold radius given (computed once per lens).
+    /// [`undistort`](Self::undistort) with the fold radius given (computed once per batch).
     pub fn undistort_within(
         &self,
         observed: &Vector2<f64>,
@@ -195,30 +195,16 @@ impl Distortion {
         match *self {
             Self::Pinhole { k, .. } => {
                 let r2 = r * r;
-                let num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]));
-                let den = 1.0 + r2 * (k[3] + r2 * (k[4] + r2 * k[5]));
-                if den <= 0.0 {
-                    return -1.0;
-                }
-                let num_d = k[0] + r2 * (2.0 * k[1] + 3.0 * r2 * k[2]);
-                let den_d = k[3] + r2 * (2.0 * k[4] + 3.0 * r2 * k[5]);
-                num / den + 2.0 * r2 * (num_d * den - num * den_d) / (den * den)
+                radial_factor(&k, r2).map_or(-1.0, |(radial, slope)| radial + 2.0 * r2 * slope)
             }
-            Self::Fisheye { k } => {
-                let theta = r.atan();
-                let t2 = theta * theta;
-                let poly_d = 1.0
-                    + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
-                poly_d / (1.0 + r * r)
-            }
+            Self::Fisheye { k } => equidistant(&k, r.atan()).1 / (1.0 + r * r),
         }
     }
 }
 
-/// OpenCV's pinhole distortion of `x` and its Jacobian.
-fn pinhole(k: &[f64; 6], p: &[f64; 2], x: &Vector2<f64>) -> Option<(Vector2<f64>, Matrix2<f64>)> {
-    let (u, v) = (x.x, x.y);
-    let r2 = u * u + v * v;
+/// The rational radial factor `(1 + k1 r² + k2 r⁴ + k3 r⁶) / (1 + k4 r² + k5 r⁴ + k6 r⁶)` at
+/// `r2` = r² and its derivative by r²; `None` where the denominator is not positive.
+fn radial_factor(k: &[f64; 6], r2: f64) -> Option<(f64, f64)> {
     let num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[2]));
     let den = 1.0 + r2 * (k[3] + r2 * (k[4] + r2 * k[5]));
     if den <= 0.0 {
@@ -226,9 +212,25 @@ fn pinhole(k: &[f64; 6], p: &[f64; 2], x: &Vector2<f64>) -> Option<(Vector2<f64>
     }
     let num_d = k[0] + r2 * (2.0 * k[1] + 3.0 * r2 * k[2]);
     let den_d = k[3] + r2 * (2.0 * k[4] + 3.0 * r2 * k[5]);
-    let radial = num / den;
+    Some((num / den, (num_d * den - num * den_d) / (den * den)))
+}
+
+/// The equidistant polynomial `1 + k1 θ² + … + k4 θ⁸` at `theta` and the derivative of
+/// `θd = θ · poly` by θ.
+fn equidistant(k: &[f64; 4], theta: f64) -> (f64, f64) {
+    let t2 = theta * theta;
+    let poly = 1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])));
+    let poly_d = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
+    (poly, poly_d)
+}
+
+/// OpenCV's pinhole distortion of `x` and its Jacobian.
+fn pinhole(k: &[f64; 6], p: &[f64; 2], x: &Vector2<f64>) -> Option<(Vector2<f64>, Matrix2<f64>)> {
+    let (u, v) = (x.x, x.y);
+    let r2 = u * u + v * v;
+    let (radial, slope) = radial_factor(k, r2)?;
     // d radial / d r², times 2 (d r² / du = 2u).
-    let radial_d = 2.0 * (num_d * den - num * den_d) / (den * den);
+    let radial_d = 2.0 * slope;
     let [p1, p2] = *p;
     let value = Vector2::new(
         u * radial + 2.0 * p1 * u * v + p2 * (r2 + 2.0 * u * u),
@@ -248,9 +250,7 @@ fn pinhole(k: &[f64; 6], p: &[f64; 2], x: &Vector2<f64>) -> Option<(Vector2<f64>
 fn fisheye(k: &[f64; 4], x: &Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
     let r = x.norm();
     let theta = r.atan();
-    let t2 = theta * theta;
-    let poly = 1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])));
-    let poly_d = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])));
+    let (poly, poly_d) = equidistant(k, theta);
     if r < 1e-12 {
         // θd / r → 1 and its derivative → 0 at the axis.
         return (*x, Matrix2::identity());
@@ -270,8 +270,6 @@ fn fisheye(k: &[f64; 4], x: &Vector2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
 pub struct Lens {
     intrinsics: Intrinsics,
     distortion: Distortion,
-    /// [`Distortion::fold_radius`], computed once.
-    fold_radius: f64,
 }
 
 impl Lens {
@@ -288,7 +286,6 @@ impl Lens {
         Ok(Self {
             intrinsics,
             distortion,
-            fold_radius: distortion.fold_radius(),
         })
     }
 
@@ -298,9 +295,8 @@ impl Lens {
         &self,
         pixels: &[Point2<f64>],
     ) -> Result<Vec<Point2<f64>>, GeometryError> {
-        self.map_pixels(pixels, |n| {
-            self.distortion.undistort_within(n, self.fold_radius)
-        })
+        let fold_radius = self.distortion.fold_radius(); // once for the batch
+        self.map_pixels(pixels, |n| self.distortion.undistort_within(n, fold_radius))
     }
 
     /// The observed pixel of every ideal pixel (the forward model), or the error naming the
