@@ -34,13 +34,12 @@ from gtslam.layout import (
     CAMERA_MATRIX_FILE,
     CAMERA_POSE_FILE,
     file_problem,
-    format_distortion,
-    format_matrix,
     intrinsics_problem,
     mounting_problem,
     read_distortion,
     read_intrinsics,
     read_mounting,
+    write_camera_files,
 )
 from gtslam.lens import Distortion
 from gtslam.rotations import rot_x, rot_y, rot_z
@@ -144,12 +143,7 @@ def write_calibration(
     path = Path(path)
     if kind == "layout":
         path.mkdir(parents=True, exist_ok=True)
-        (path / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
-        (path / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
-        if camera.distortion is not None:
-            (path / CAMERA_DISTORTION_FILE).write_text(
-                format_distortion(camera.distortion), encoding="utf-8"
-            )
+        write_camera_files(path, camera)
         return
     mount = dict(zip(MOUNT_KEYS, mount_values(camera.T_RC), strict=True))
     if kind == "ros":

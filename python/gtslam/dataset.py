@@ -39,8 +39,6 @@ from gtslam.layout import (
     CameraFrame,
     Pose,
     find_path_files,
-    format_distortion,
-    format_matrix,
     format_pose,
     mounting_problem,
     path_file_name,
@@ -49,6 +47,7 @@ from gtslam.layout import (
     read_mounting,
     read_path_file,
     select_sessions,
+    write_camera_files,
 )
 from gtslam.lens import Distortion
 from gtslam.outputs import OutputFolder
@@ -308,12 +307,7 @@ class Dataset:
         if vocabulary is not None and not Path(vocabulary).is_file():
             raise FileNotFoundError(f"vocabulary file {vocabulary} does not exist")
         with output as root:
-            (root / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
-            (root / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
-            if camera.distortion is not None:
-                (root / CAMERA_DISTORTION_FILE).write_text(
-                    format_distortion(camera.distortion), encoding="utf-8"
-                )
+            write_camera_files(root, camera)
             written: set[int] = set()
             for number, frames in sessions:
                 if not isinstance(number, int | np.integer) or number < 0 or number in written:

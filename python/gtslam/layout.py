@@ -26,7 +26,7 @@ from typing import Literal, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.camera import R_CO
+from gtslam.camera import R_CO, Camera
 from gtslam.errors import DatasetError
 from gtslam.lens import COEFFICIENT_COUNTS, Distortion
 
@@ -239,6 +239,17 @@ def read_distortion(path: Path) -> Distortion:
         )
     values = _parse_numbers(path, line, " ".join(fields), len(fields), "coefficients")
     return Distortion(model, tuple(float(v) for v in values))
+
+
+def write_camera_files(folder: Path, camera: Camera) -> None:
+    """Write ``camera`` as the layout's camera files into ``folder``: ``camera_matrix.txt``,
+    ``camera_pose.txt`` and, through a lens, ``camera_distortion.txt``."""
+    (folder / CAMERA_MATRIX_FILE).write_text(format_matrix(camera.K), encoding="utf-8")
+    (folder / CAMERA_POSE_FILE).write_text(format_matrix(camera.T_RC), encoding="utf-8")
+    if camera.distortion is not None:
+        (folder / CAMERA_DISTORTION_FILE).write_text(
+            format_distortion(camera.distortion), encoding="utf-8"
+        )
 
 
 def format_distortion(distortion: Distortion) -> str:
