@@ -4,8 +4,9 @@ and ``gtslam evaluate`` use :func:`drive`; ``gtslam bench`` uses the frame sourc
 prior policy with its own timing windows.
 
 A source of frames is any :class:`SessionSource`: a dataset session (:func:`dataset_sources`),
-and later a video, an image folder or a bag. Each :class:`SourceFrame` carries its image (or a
-function that loads it), the ground-truth pose when known, a timestamp and the source's ids.
+a video, an image folder or a bag (:mod:`gtslam.inputs`). Each :class:`SourceFrame` carries its
+image (or a function that loads it), the ground-truth pose when known, a timestamp and the
+source's ids.
 """
 
 from __future__ import annotations

@@ -14,22 +14,31 @@ from __future__ import annotations
 import csv
 import logging
 import math
-from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.dataset import Dataset, Session
-from gtslam.driver import dataset_sources, drive, resolve_priors
+from gtslam.driver import (
+    DatasetSource,
+    SessionSource,
+    SourceFrame,
+    dataset_sources,
+    drive,
+    resolve_priors,
+)
 from gtslam.errors import DatasetError
 from gtslam.features import extract_features
 from gtslam.place import Vocabulary, training_problem
 from gtslam.records import FrameRecord, LoopRecord
 from gtslam.slam import Slam
+from gtslam.tum import tum_time, write_tum
 
 __all__ = [
     "FRAME_COLUMNS",
@@ -37,7 +46,11 @@ __all__ = [
     "chosen_sessions",
     "dataset_vocabulary",
     "run_dataset",
+    "run_sources",
+    "source_vocabulary",
+    "tum_time",
     "write_outputs",
+    "write_tum",
 ]
 
 log = logging.getLogger(__name__)
@@ -105,6 +118,9 @@ class RunResult:
     frame_index: list[tuple[int, int]]
     #: Each loop's weight in the final graph (:meth:`Slam.loop_weights`).
     loop_weights: list[float | None]
+    #: The capture time [ns] of each frame fed in this run whose source has one, by its
+    #: ``(session, frame index)`` (empty for a dataset in the authors' layout).
+    timestamps: dict[tuple[int, int], int] = field(default_factory=dict)
 
     def located(self) -> list[bool]:
         """Whether each frame (by global id) is on the final map."""
@@ -126,39 +142,69 @@ def run_dataset(
     map_path: str | PathLike[str] | None = None,
     commit_every: int = 1,
 ) -> RunResult:
-    """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar).
-
-    ``sessions`` chooses which of the dataset's session numbers to feed, in that order
-    (default: all, in the dataset's order). With ``map_path`` the run creates that map file,
-    or continues it when it exists (its configuration and camera must equal ``config`` and the
-    dataset's; its own vocabulary is used): sessions already complete in the map are refused,
-    and the map's last session, when chosen again (first), resumes from its first unstored
-    frame (after a crash). The result then covers every session the map holds.
-    ``commit_every`` frames are written to the map per transaction (see :meth:`Slam.create`).
-    Each next image is loaded and its ORB features extracted on a worker thread while the
-    current one is inserted (:meth:`Slam.insert_frames`).
+    """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar):
+    :func:`run_sources` over the sessions numbered ``sessions`` (default: all, in the dataset's
+    order).
 
     Raises
     ------
     DatasetError
         ``sessions`` names a session the dataset does not have.
     MapError
+        As :func:`run_sources`.
+    """
+    chosen = chosen_sessions(dataset, sessions)
+    return run_sources(
+        dataset_sources(chosen),
+        dataset.camera,
+        config,
+        vocabulary,
+        progress,
+        map_path,
+        commit_every,
+    )
+
+
+def run_sources(
+    sources: Sequence[SessionSource],
+    camera: Camera,
+    config: Config,
+    vocabulary: Vocabulary | None,
+    progress: bool = True,
+    map_path: str | PathLike[str] | None = None,
+    commit_every: int = 1,
+) -> RunResult:
+    """Run ``config``'s method over ``sources`` (sessions: a dataset's, videos, image folders,
+    bags) in order, seen through ``camera`` (progress bar).
+
+    With ``map_path`` the run creates that map file, or continues it when it exists (its
+    configuration and camera must equal ``config`` and ``camera``; its own vocabulary is used):
+    sessions already complete in the map are refused, and the map's last session, when chosen
+    again (first), resumes from its first unstored frame (after a crash). The result then
+    covers every session the map holds. ``commit_every`` frames are written to the map per
+    transaction (see :meth:`Slam.create`). Each next image is loaded and its ORB features
+    extracted on a worker thread while the current one is inserted
+    (:meth:`Slam.insert_frames`). The frames' timestamps, where the sources have them, are
+    kept in :attr:`RunResult.timestamps`.
+
+    Raises
+    ------
+    MapError
         The map file cannot be used (see :meth:`Slam.open`), or a chosen session is already
         complete in it.
     """
-    chosen = chosen_sessions(dataset, sessions)
-    sources = dataset_sources(chosen)
     config = config.with_priors(resolve_priors(config.session.priors, sources))
     if map_path is None:
-        slam = Slam(config, dataset.camera, vocabulary)
+        slam = Slam(config, camera, vocabulary)
     elif Path(map_path).exists():
-        slam = Slam.open(map_path, config=config, camera=dataset.camera, commit_every=commit_every)
+        slam = Slam.open(map_path, config=config, camera=camera, commit_every=commit_every)
     else:
-        slam = Slam.create(map_path, config, dataset.camera, vocabulary, commit_every=commit_every)
+        slam = Slam.create(map_path, config, camera, vocabulary, commit_every=commit_every)
+    timestamps: dict[tuple[int, int], int] = {}
     with slam:
         snapshots = drive(
             slam,
-            sources,
+            [_Timestamped(source, timestamps) for source in sources],
             config.session.priors,
             progress=progress,
             label=config.method,
@@ -174,7 +220,29 @@ def run_dataset(
             frames,
             frame_index,
             slam.loop_weights(),
+            timestamps,
         )
+
+
+@dataclass(frozen=True, slots=True)
+class _Timestamped:
+    """``source``, noting each frame's timestamp in ``stamps`` as it is fed."""
+
+    source: SessionSource
+    stamps: dict[tuple[int, int], int]
+
+    @property
+    def session(self) -> int:
+        return self.source.session
+
+    def __len__(self) -> int:
+        return len(self.source)
+
+    def frames(self, start: int = 0) -> Iterator[SourceFrame]:
+        for frame in self.source.frames(start):
+            if frame.timestamp_ns is not None:
+                self.stamps[frame.source] = frame.timestamp_ns
+            yield frame
 
 
 def chosen_sessions(dataset: Dataset, sessions: Sequence[int] | None) -> list[Session]:
@@ -198,22 +266,34 @@ def dataset_vocabulary(
     progress: bool = True,
 ) -> Vocabulary | None:
     """The vocabulary of a run: ``path``, else the dataset's ``vocabulary.bow``, else one trained
-    now from the first session's images (``config.vocabulary``); ``None`` for ``odometry``, and
-    when the first session is too small or featureless to train one (the :class:`Slam` then
-    trains one from its frames once they allow, :meth:`Slam.new_session`)."""
+    now from the first session's images (:func:`source_vocabulary`)."""
+    if config.policy.closes_loops and path is None and dataset.vocabulary_path is not None:
+        path = dataset.vocabulary_path
+    first = DatasetSource(dataset.sessions[0])
+    return source_vocabulary(first, dataset.camera, config, path, progress)
+
+
+def source_vocabulary(
+    first: SessionSource,
+    camera: Camera,
+    config: Config,
+    path: str | PathLike[str] | None = None,
+    progress: bool = True,
+) -> Vocabulary | None:
+    """The vocabulary of a run: ``path``, else one trained now from the images of ``first``
+    (the run's first session, seen through ``camera``; ``config.vocabulary``); ``None`` for
+    ``odometry``, and when that session is too small or featureless to train one (the
+    :class:`Slam` then trains one from its frames once they allow,
+    :meth:`Slam.new_session`)."""
     from tqdm import tqdm
 
     if not config.policy.closes_loops:
         return None
     if path is not None:
         return Vocabulary.load(path)
-    if dataset.vocabulary_path is not None:
-        return Vocabulary.load(dataset.vocabulary_path)
-    first = dataset.sessions[0]
     settings = config.vocabulary
     log.info(
-        "%s has no vocabulary.bow: training one (k=%d, L=%d) from session %d's %d images",
-        dataset.root,
+        "no vocabulary given: training one (k=%d, L=%d) from session %d's %d images",
         settings.k,
         settings.levels,
         first.session,
@@ -221,13 +301,11 @@ def dataset_vocabulary(
     )
     descriptors = [
         extract_features(
-            frame.image(),
-            dataset.camera,
-            config.orb,
-            config.ground.projection,
-            config.ground.undistort,
+            frame.load(), camera, config.orb, config.ground.projection, config.ground.undistort
         ).descriptors
-        for frame in tqdm(first, desc="vocabulary", unit="image", disable=not progress)
+        for frame in tqdm(
+            first.frames(), total=len(first), desc="vocabulary", unit="image", disable=not progress
+        )
     ]
     problem = training_problem(descriptors)
     if problem is not None:  # the Slam trains one once its frames allow
@@ -267,14 +345,13 @@ def write_outputs(out: Path, result: RunResult) -> None:
     write_csv(out / "poses_final.csv", POSE_COLUMNS, _pose_rows(result.final, result))
     for session, array in result.snapshots.items():
         indices = [index for s, index in result.frame_index if s == session]
-        lines = [
-            f"{index} {x!r} {y!r} 0.0 0.0 0.0 {math.sin(theta / 2)!r} {math.cos(theta / 2)!r}"
-            for index, (x, y, theta) in zip(indices, array.tolist(), strict=True)
-            if math.isfinite(x)  # TUM files list the located frames only
-        ]
-        (out / f"poses_s{session}.tum").write_text(
-            "".join(line + "\n" for line in lines), encoding="utf-8"
+        stamps = [result.timestamps.get((session, index)) for index in indices]
+        times = (
+            [tum_time(stamp) for stamp in stamps if stamp is not None]
+            if all(stamp is not None for stamp in stamps)
+            else [str(index) for index in indices]
         )
+        write_tum(out / f"poses_s{session}.tum", times, array)
     where = result.frame_index
     write_csv(
         out / "loops.csv",
