@@ -46,6 +46,8 @@ from gtslam.rotations import rot_x, rot_y, rot_z
 
 __all__ = [
     "Calibration",
+    "calibration_from_camera_info",
+    "mount_from_optical",
     "mount_from_values",
     "mount_values",
     "parse_mount",
@@ -172,10 +174,17 @@ def mount_from_values(values: tuple[float, ...] | list[float]) -> NDArray[np.flo
     """``T_RC`` (camera body frame) of a mounting ``x, y, z`` [m], ``roll, pitch, yaw`` [deg]
     of the optical frame in the robot frame."""
     x, y, z, roll, pitch, yaw = (float(v) for v in values)
-    R_RO = rot_z(math.radians(yaw)) @ rot_y(math.radians(pitch)) @ rot_x(math.radians(roll))
-    T_RC = np.eye(4)
-    T_RC[:3, :3] = R_RO @ R_CO.T
-    T_RC[:3, 3] = (x, y, z)
+    T_RO = np.eye(4)
+    T_RO[:3, :3] = rot_z(math.radians(yaw)) @ rot_y(math.radians(pitch)) @ rot_x(math.radians(roll))
+    T_RO[:3, 3] = (x, y, z)
+    return mount_from_optical(T_RO)
+
+
+def mount_from_optical(T_RO: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``T_RC`` (camera body frame) of ``T_RO``, the camera's optical frame (x right, y down,
+    z along the axis: ROS's ``*_optical_frame``) in the robot frame (4x4)."""
+    T_RC = np.array(T_RO, dtype=np.float64)
+    T_RC[:3, :3] = T_RC[:3, :3] @ R_CO.T
     return T_RC
 
 
@@ -229,17 +238,32 @@ def _read_ros(path: Path) -> Calibration:
         raise DatasetError(f"{path}: expected a ROS camera_info mapping at the top level")
     K = _ros_matrix(path, document, "camera_matrix", (3, 3))
     model_name = document.get("distortion_model", "plumb_bob")
-    if not isinstance(model_name, str) or model_name not in ROS_MODELS:
-        raise DatasetError(
-            f"{path}: distortion_model {model_name!r} is not supported; use one of "
-            f"{', '.join(ROS_MODELS)}"
-        )
     coefficients = _ros_matrix(path, document, "distortion_coefficients", None).ravel()
-    distortion = _distortion(path, ROS_MODELS[model_name], coefficients)
     size = (_integer(path, document, "image_width"), _integer(path, document, "image_height"))
     mount = document.get("mount")
     T_RC = None if mount is None else _mount(path, mount)
-    return _checked(Calibration(K, distortion, size, T_RC, str(path)))
+    return calibration_from_camera_info(K, coefficients, model_name, size, str(path), T_RC)
+
+
+def calibration_from_camera_info(
+    K: NDArray[np.float64],
+    coefficients: NDArray[np.float64],
+    model_name: object,
+    size: tuple[int, int],
+    source: str,
+    T_RC: NDArray[np.float64] | None = None,
+) -> Calibration:
+    """The calibration of a ROS ``camera_info`` (a YAML file's or a bag's message): ``K``,
+    the coefficients ``D`` of ``distortion_model`` ``model_name`` and the image size.
+    :class:`DatasetError` naming ``source`` for a model gtslam does not know, coefficients that
+    do not fit it or a ``K`` that is not a pinhole camera's."""
+    if not isinstance(model_name, str) or model_name not in ROS_MODELS:
+        raise DatasetError(
+            f"{source}: distortion_model {model_name!r} is not supported; use one of "
+            f"{', '.join(ROS_MODELS)}"
+        )
+    distortion = _distortion(source, ROS_MODELS[model_name], coefficients.ravel())
+    return _checked(Calibration(K, distortion, size, T_RC, source))
 
 
 def _read_opencv(path: Path) -> Calibration:
@@ -288,14 +312,16 @@ def _checked(calibration: Calibration) -> Calibration:
     return calibration
 
 
-def _distortion(path: Path, model: str, coefficients: NDArray[np.float64]) -> Distortion | None:
+def _distortion(
+    source: str | Path, model: str, coefficients: NDArray[np.float64]
+) -> Distortion | None:
     """The lens of ``coefficients``; ``None`` for a pinhole lens whose coefficients are all 0."""
     if model == "pinhole" and not coefficients.any():
         return None
     try:
         return Distortion("fisheye" if model == "fisheye" else "pinhole", tuple(coefficients))
     except ValueError as error:
-        raise DatasetError(f"{path}: {error}") from None
+        raise DatasetError(f"{source}: {error}") from None
 
 
 def _ros_matrix(
