@@ -1,5 +1,5 @@
-"""``gtslam localize``'s work: localise a dataset's frames on a stored map, read only
-(:meth:`gtslam.Slam.localize`, docs/method.md §10.5), and write ``localized.csv`` and
+"""``gtslam localize``'s work: localise a dataset's (or a recording's) frames on a stored map,
+read only (:meth:`gtslam.Slam.localize`, docs/method.md §10.5), and write ``localized.csv`` and
 ``summary.json``.
 
 Each frame is localised globally (place recognition and verified fits), or with ``track`` from
@@ -21,13 +21,21 @@ from time import perf_counter
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam.camera import Camera
 from gtslam.dataset import Dataset
+from gtslam.driver import SessionSource, dataset_sources
 from gtslam.localization import Localization
 from gtslam.runner import chosen_sessions, write_csv
 from gtslam.se2 import between
 from gtslam.slam import Slam
 
-__all__ = ["LOCALIZED_COLUMNS", "LocalizedFrames", "localize_dataset", "write_localized"]
+__all__ = [
+    "LOCALIZED_COLUMNS",
+    "LocalizedFrames",
+    "localize_dataset",
+    "localize_sources",
+    "write_localized",
+]
 
 #: ``localized.csv``: the frame, its pose (``nan`` where unknown), the share of verified
 #: candidates that agree, how many map frames agree, and the error against the ground truth.
@@ -71,17 +79,20 @@ class LocalizedFrames:
         return err_m, err_deg
 
     def summary(self) -> dict[str, float | int]:
-        """Counts and rates: localised, within :data:`RIGHT_M`, wrong by more than
-        :data:`WRONG_M`, and the median call time against the median bare observation."""
+        """Counts and rates: localised, with ground truth, within :data:`RIGHT_M` and wrong by
+        more than :data:`WRONG_M` (of the frames with ground truth), and the median call time
+        against the median bare observation."""
         err_m, _ = self.errors()
         count = len(self.answers)
         known = np.isfinite(err_m)
+        with_truth = int(np.isfinite(self.truth).all(axis=1).sum())
         return {
             "frames": count,
-            "localized": int(known.sum()),
+            "localized": sum(answer is not None for answer in self.answers),
+            "with_truth": with_truth,
             "within_2cm": int((err_m[known] <= RIGHT_M).sum()),
             "wrong_over_10cm": int((err_m[known] > WRONG_M).sum()),
-            "within_2cm_fraction": float((err_m[known] <= RIGHT_M).sum() / max(count, 1)),
+            "within_2cm_fraction": float((err_m[known] <= RIGHT_M).sum() / max(with_truth, 1)),
             "median_call_s": float(np.median(self.seconds)) if count else math.nan,
             "median_observe_s": float(np.median(self.observe_seconds)) if count else math.nan,
         }
@@ -96,17 +107,30 @@ def localize_dataset(
 ) -> LocalizedFrames:
     """Localise every frame of ``sessions`` of ``dataset`` (default: all) on the map file
     ``map_path``, opened read only (its camera must be the dataset's)."""
+    sources = dataset_sources(chosen_sessions(dataset, sessions))
+    return localize_sources(map_path, sources, dataset.camera, track, progress)
+
+
+def localize_sources(
+    map_path: str | PathLike[str],
+    sources: Sequence[SessionSource],
+    camera: Camera | None = None,
+    track: bool = False,
+    progress: bool = True,
+) -> LocalizedFrames:
+    """Localise every frame of ``sources`` (a dataset's sessions, videos, image folders, bags)
+    on the map file ``map_path``, opened read only; ``camera`` (default: the map's) must be
+    the map's. Frames without ground truth get NaN truth (and no error)."""
     from tqdm import tqdm
 
-    chosen = chosen_sessions(dataset, sessions)
     frames, answers, truth, seconds, observed = [], [], [], [], []
-    with Slam.open(map_path, camera=dataset.camera, readonly=True) as slam:
-        total = sum(len(session) for session in chosen)
+    with Slam.open(map_path, camera=camera, readonly=True) as slam:
+        total = sum(len(source) for source in sources)
         with tqdm(total=total, desc="localize", unit="frame", disable=not progress) as bar:
-            for session in chosen:
+            for source in sources:
                 previous: Localization | None = None
-                for frame in session:
-                    image = frame.image()
+                for frame in source.frames():
+                    image = frame.load()
                     start = perf_counter()
                     observation = slam.observe(image)
                     middle = perf_counter()
@@ -114,9 +138,9 @@ def localize_dataset(
                     previous = slam.localize(observation, prior=prior)
                     seconds.append(perf_counter() - start)
                     observed.append(middle - start)
-                    frames.append((session.session, frame.index))
+                    frames.append(frame.source)
                     answers.append(previous)
-                    truth.append(frame.pose)
+                    truth.append(frame.truth or (math.nan,) * 3)
                     bar.update()
     return LocalizedFrames(
         frames,

@@ -1,12 +1,18 @@
-"""``gtslam localize MAP.db DATASET --out DIR``: localise a dataset's frames on a stored map
-without changing it (:mod:`gtslam.localizing`, docs/method.md §10.5)."""
+"""``gtslam localize MAP.db DATASET --out DIR``: localise a dataset's frames, or those of
+videos, image folders and bags (docs/method.md §12), on a stored map without changing it
+(:mod:`gtslam.localizing`, docs/method.md §10.5)."""
 
 from __future__ import annotations
 
 import argparse
 import logging
 
-from gtslam.commands.run import add_output_options, session_list
+from gtslam.commands.run import (
+    add_camera_options,
+    add_input_options,
+    add_output_options,
+    session_list,
+)
 
 log = logging.getLogger(__name__)
 
@@ -15,17 +21,24 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     """Register the ``localize`` subcommand."""
     parser = subparsers.add_parser(
         "localize",
-        help="localise a dataset's frames on a stored map, read only",
+        help="localise a dataset's (or a recording's) frames on a stored map, read only",
         description=(
-            "Open MAP.db read only and localise every frame of the chosen sessions of DATASET "
-            "on it: place recognition and verified fits, an answer only where enough fits "
-            "agree. Writes localized.csv (one row per frame, nan where unknown, the error "
-            "against the dataset's ground truth) and summary.json to OUT, and prints the "
-            "rates: localised, within 2 cm, wrong by more than 10 cm."
+            "Open MAP.db read only and localise every frame of the chosen sessions of DATASET, "
+            "or of the INPUTs (videos, image folders, bags, as gtslam run reads them; the "
+            "map's camera unless --camera or a bag's CameraInfo says otherwise), on it: place "
+            "recognition and verified fits, an answer only where enough fits agree. Writes "
+            "localized.csv (one row per frame, nan where unknown, the error against the "
+            "ground truth where there is one) and summary.json to OUT, and prints the rates: "
+            "localised, within 2 cm, wrong by more than 10 cm."
         ),
     )
     parser.add_argument("map", metavar="MAP.db", help="the map file (never changed)")
-    parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="DATASET | INPUT",
+        help="a dataset directory, or videos, image folders and bags",
+    )
     parser.add_argument(
         "--sessions",
         type=session_list,
@@ -39,6 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "every call global)",
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    add_camera_options(parser)
+    add_input_options(parser)
     add_output_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
@@ -49,25 +64,36 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gtslam.commands import echo
-    from gtslam.dataset import Dataset
+    from gtslam.commands.run import open_sources
     from gtslam.errors import MapError
-    from gtslam.localizing import localize_dataset, write_localized
+    from gtslam.localizing import localize_sources, write_localized
+    from gtslam.mapstore import MapStore
     from gtslam.outputs import OutputFolder
 
     if not Path(args.map).is_file():
         raise MapError(f"{args.map} is not a map file (make one with gtslam run --map)")
     output = OutputFolder(args.out, "localize", args.overwrite, "--overwrite")
-    dataset = Dataset.open(args.dataset, allow_outside=args.allow_outside)
-    result = localize_dataset(args.map, dataset, args.sessions, args.track, not args.no_progress)
+    store = MapStore.open(args.map, readonly=True)
+    try:
+        map_camera = store.camera
+    finally:
+        store.close()
+    opened = open_sources(args, 0, map_camera)
+    sources = opened.chosen(args.sessions)
+    result = localize_sources(args.map, sources, opened.camera, args.track, not args.no_progress)
     with output as folder:
         write_localized(folder, result)
     numbers = result.summary()
     frames = max(int(numbers["frames"]), 1)
+    scored = (
+        f"{100 * float(numbers['within_2cm_fraction']):.1f} % within 2 cm, "
+        f"{numbers['wrong_over_10cm']} wrong by more than 10 cm"
+        if numbers["with_truth"]
+        else "no ground truth to score them"
+    )
     echo(
         f"localised {numbers['localized']} of {numbers['frames']} frames "
-        f"({100 * int(numbers['localized']) / frames:.1f} %): "
-        f"{100 * float(numbers['within_2cm_fraction']):.1f} % within 2 cm, "
-        f"{numbers['wrong_over_10cm']} wrong by more than 10 cm; "
+        f"({100 * int(numbers['localized']) / frames:.1f} %): {scored}; "
         f"{1e3 * float(numbers['median_call_s']):.1f} ms per frame "
         f"({float(numbers['median_call_s']) / float(numbers['median_observe_s']):.2f}x its "
         f"observation); wrote {output.path}"

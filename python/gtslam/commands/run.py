@@ -1,4 +1,6 @@
-"""``gtslam run DATASET --method M --out DIR``: run one SLAM method over every session.
+"""``gtslam run DATASET --method M --out DIR``: run one SLAM method over every session; or
+``gtslam run INPUT [INPUT ...]`` over videos, image folders and bags, one session each
+(:mod:`gtslam.inputs`, docs/method.md §12), without ground truth.
 
 Feeds the sessions as the paper's driver does (docs/method.md §6.1): a ground-truth prior on each
 session's first frame, and a snapshot of each session's estimates when it ends. Writes
@@ -20,15 +22,22 @@ from __future__ import annotations
 
 import argparse
 import logging
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from gtslam.methods import METHODS
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
 
+    from numpy.typing import NDArray
+
+    from gtslam.calibration import Calibration
+    from gtslam.camera import Camera
     from gtslam.config import Config
     from gtslam.dataset import Dataset
+    from gtslam.driver import SessionSource
+    from gtslam.inputs import InputOptions, InputSession
     from gtslam.place import Vocabulary
     from gtslam.runner import RunResult
 
@@ -45,15 +54,24 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     """Register the ``run`` subcommand."""
     parser = subparsers.add_parser(
         "run",
-        help="run one SLAM method over a dataset's sessions",
+        help="run one SLAM method over a dataset's sessions, or over videos, image folders "
+        "and bags",
         description=(
             "Run a SLAM method over every session of DATASET (by default with a ground-truth "
-            "prior on each session's first frame, see --priors), and write the estimates, "
-            "loop-closure candidates, timings and configuration to OUT. Precedence: explicit "
-            "flags > --config > --profile."
+            "prior on each session's first frame, see --priors), or over INPUTs (videos, image "
+            "folders, ROS 1 or 2 bags: one session each, numbered 0, 1, ... in the order given, "
+            "after the sessions of an existing --map; no ground truth: the first frame is the "
+            "origin), and write the estimates, loop-closure candidates, timings and "
+            "configuration to OUT. Precedence: explicit flags > --config > --profile."
         ),
     )
-    parser.add_argument("dataset", metavar="DATASET", help="dataset directory")
+    parser.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="DATASET | INPUT",
+        help="a dataset directory in the authors' layout, or one or more videos, image "
+        "folders and bags",
+    )
     parser.add_argument("--method", choices=tuple(METHODS), help="the method (or from --config)")
     parser.add_argument(
         "--profile", choices=PROFILE_CHOICES, help="parameter profile (default: default)"
@@ -95,9 +113,62 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
     add_camera_options(parser)
+    add_input_options(parser)
     add_output_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
+
+
+def add_input_options(parser: argparse.ArgumentParser) -> None:
+    """The options of videos, image folders and bags (:class:`gtslam.inputs.InputOptions`)."""
+    group = parser.add_argument_group("videos, image folders and bags")
+    group.add_argument(
+        "--stride", type=positive, default=1, metavar="N", help="use every Nth frame (default 1)"
+    )
+    group.add_argument(
+        "--start", type=non_negative, default=0, metavar="F", help="first frame used (default 0)"
+    )
+    group.add_argument(
+        "--end", type=positive, metavar="F", help="use the frames before frame F (default: all)"
+    )
+    group.add_argument(
+        "--image-topic", metavar="TOPIC", help="a bag's image topic (default: its only one)"
+    )
+    group.add_argument(
+        "--odom-topic",
+        metavar="TOPIC",
+        help="a bag's nav_msgs/Odometry topic (default: its only one, if any)",
+    )
+    group.add_argument(
+        "--base-frame",
+        default="base_link",
+        metavar="FRAME",
+        help="the robot frame /tf_static mounts the camera on (default base_link)",
+    )
+
+
+def input_options(args: argparse.Namespace) -> InputOptions:
+    """The :class:`InputOptions` of ``args``; :class:`ConfigError` for inconsistent ones."""
+    from gtslam.errors import ConfigError
+    from gtslam.inputs import InputOptions
+
+    try:
+        return InputOptions(
+            args.stride, args.start, args.end, args.image_topic, args.odom_topic, args.base_frame
+        )
+    except ValueError as error:
+        raise ConfigError(f"--start/--end/--stride: {error}") from None
+
+
+def input_flags(args: argparse.Namespace) -> list[str]:
+    """The input options of ``args`` that differ from their defaults (a dataset takes none)."""
+    defaults: dict[str, object] = {"stride": 1, "start": 0, "end": None, "image_topic": None}
+    defaults |= {"odom_topic": None, "base_frame": "base_link"}
+    return [
+        "--" + name.replace("_", "-")
+        for name, default in defaults.items()
+        if getattr(args, name) != default
+    ]
 
 
 def add_camera_options(parser: argparse.ArgumentParser) -> None:
@@ -119,11 +190,10 @@ def add_camera_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def open_dataset(args: argparse.Namespace) -> Dataset:
-    """The dataset of ``args.dataset`` with the camera of ``--camera`` / ``--mount``, if
-    given."""
+def camera_options(args: argparse.Namespace) -> tuple[Calibration | None, NDArray[Any] | None]:
+    """The calibration of ``--camera`` and the mounting of ``--mount`` (each ``None`` when not
+    given)."""
     from gtslam.calibration import parse_mount, read_calibration
-    from gtslam.dataset import Dataset
     from gtslam.errors import ConfigError
 
     mounting = None
@@ -133,9 +203,88 @@ def open_dataset(args: argparse.Namespace) -> Dataset:
         except ValueError as error:
             raise ConfigError(str(error)) from None
     calibration = None if args.camera is None else read_calibration(args.camera, mounting is None)
+    return calibration, mounting
+
+
+def open_dataset(args: argparse.Namespace, path: str) -> Dataset:
+    """The dataset at ``path`` with the camera of ``--camera`` / ``--mount``, if given."""
+    from gtslam.dataset import Dataset
+
+    calibration, mounting = camera_options(args)
     return Dataset.open(
-        args.dataset, allow_outside=args.allow_outside, calibration=calibration, mounting=mounting
+        path, allow_outside=args.allow_outside, calibration=calibration, mounting=mounting
     )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class RunSources:
+    """What a run feeds: every session its input offers (``available``, in order), the camera,
+    the dataset when the input is one, and the inputs otherwise."""
+
+    available: list[SessionSource]
+    camera: Camera
+    dataset: Dataset | None
+    inputs: list[InputSession]
+
+    def chosen(self, sessions: Sequence[int] | None) -> list[SessionSource]:
+        """The sessions numbered ``sessions`` (``--sessions``), in that order (default: all);
+        :class:`DatasetError` for a number there is not."""
+        from gtslam.errors import DatasetError
+
+        if sessions is None:
+            return self.available
+        by_number = {source.session: source for source in self.available}
+        unknown = sorted(set(sessions) - set(by_number))
+        if unknown:
+            where = self.dataset.root if self.dataset else "the inputs"
+            raise DatasetError(f"{where} has no session {unknown} (it has {sorted(by_number)})")
+        return [by_number[number] for number in sessions]
+
+
+def open_sources(
+    args: argparse.Namespace, first_session: int, default_camera: Camera | None = None
+) -> RunSources:
+    """The sessions of the run's positional inputs: one dataset, or videos, image folders and
+    bags numbered from ``first_session`` (seen through ``default_camera``, e.g. a map's, when
+    neither ``--camera`` nor the inputs give a calibration).
+
+    Raises
+    ------
+    ConfigError
+        A dataset among other inputs, dataset options with inputs or input options with a
+        dataset.
+    DatasetError
+        As :meth:`Dataset.open`, :func:`gtslam.inputs.open_input` and
+        :func:`gtslam.inputs.input_camera` say.
+    """
+    from gtslam.driver import dataset_sources
+    from gtslam.errors import ConfigError
+    from gtslam.inputs import input_camera, input_kind, open_inputs
+
+    kinds = [input_kind(path) for path in args.inputs]
+    if "dataset" in kinds:
+        if len(kinds) > 1:
+            raise ConfigError(
+                "a dataset in the authors' layout is a run's only input; give videos, image "
+                "folders and bags (one session each) without it"
+            )
+        flags = input_flags(args)
+        if flags:
+            raise ConfigError(
+                f"{', '.join(flags)}: for videos, image folders and bags, not a dataset (choose "
+                "a dataset's sessions with --sessions)"
+            )
+        dataset = open_dataset(args, args.inputs[0])
+        return RunSources(list(dataset_sources(dataset.sessions)), dataset.camera, dataset, [])
+    if args.sessions is not None:
+        raise ConfigError(
+            "--sessions chooses a dataset's sessions; videos, image folders and bags are the "
+            "sessions given, in order (give only those to feed)"
+        )
+    inputs = open_inputs(args.inputs, input_options(args), first_session)
+    calibration, mounting = camera_options(args)
+    camera = input_camera(inputs, calibration, mounting, default_camera)
+    return RunSources(list(inputs), camera, None, inputs)
 
 
 def add_priors_option(parser: argparse.ArgumentParser) -> None:
@@ -174,9 +323,10 @@ def run(args: argparse.Namespace) -> int:
     from time import perf_counter
 
     from gtslam.commands import echo
-    from gtslam.driver import dataset_sources, resolve_priors
+    from gtslam.driver import resolve_priors
+    from gtslam.inputs.outputs import write_input_outputs
     from gtslam.outputs import OutputFolder
-    from gtslam.runner import run_dataset, write_outputs
+    from gtslam.runner import run_sources, write_outputs
 
     start = perf_counter()
     config = resolve_config(args)
@@ -193,13 +343,12 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
-    dataset = open_dataset(args)
-    config = config.with_priors(
-        resolve_priors(config.session.priors, dataset_sources(dataset.sessions))
-    )
-    continuing = args.map is not None and Path(args.map).exists()
-    sessions = args.sessions
-    if continuing:
+    held = map_sessions(args.map) if args.map is not None and Path(args.map).exists() else None
+    first_input = 0 if held is None or args.resume or not held else max(held) + 1
+    opened = open_sources(args, first_input)
+    config = config.with_priors(resolve_priors(config.session.priors, opened.available))
+    sources = opened.chosen(args.sessions)
+    if held is not None:
         if args.vocabulary is not None:
             log.error(
                 "--vocabulary cannot change the vocabulary of a map that exists (%s keeps its "
@@ -207,30 +356,48 @@ def run(args: argparse.Namespace) -> int:
                 args.map,
             )
             return 2
-        sessions = continuation(args.map, config, dataset, sessions, args.resume)
-    vocabulary = None if continuing else _vocabulary(args, dataset, config)
-    result = run_dataset(
-        dataset,
+        sources = continuation(args.map, config, opened.available, sources, args.resume)
+    vocabulary = None if held is not None else _vocabulary(args, opened, config)
+    result = run_sources(
+        sources,
+        opened.camera,
         config,
         vocabulary,
         progress=not args.no_progress,
-        sessions=sessions,
         map_path=args.map,
         commit_every=args.commit_every,
     )
     with output as folder:
         write_outputs(folder, result)
-    log.info("wrote %s run of %s to %s", config.method, dataset.root, output.path)
+        if opened.inputs:
+            write_input_outputs(folder, result, opened.inputs)
+    where = opened.dataset.root if opened.dataset else ", ".join(args.inputs)
+    log.info("wrote %s run of %s to %s", config.method, where, output.path)
     echo(summary(result, perf_counter() - start))
     return 0
 
 
+def map_sessions(map_path: str) -> dict[int, int]:
+    """The sessions the map file ``map_path`` holds, with their frame counts."""
+    from gtslam.mapstore import MapStore
+
+    store = MapStore.open(map_path, readonly=True)
+    try:
+        return store.session_frames()
+    finally:
+        store.close()
+
+
 def continuation(
-    map_path: str, config: Config, dataset: Dataset, sessions: Sequence[int] | None, resume: bool
-) -> list[int]:
-    """The sessions to feed to the existing map ``map_path`` (in order): ``sessions`` (default:
-    the dataset's), or with ``resume`` those of them the map does not hold yet, its unfinished
-    last session first.
+    map_path: str,
+    config: Config,
+    available: Sequence[SessionSource],
+    chosen: Sequence[SessionSource],
+    resume: bool,
+) -> list[SessionSource]:
+    """The sessions to feed to the existing map ``map_path`` (in order): ``chosen`` (of the
+    input's ``available`` sessions), or with ``resume`` those of them the map does not hold
+    yet, its unfinished last session first.
 
     Raises
     ------
@@ -253,25 +420,26 @@ def continuation(
             "with the --method, --profile, --backend, --priors and --config that made it, or "
             "start a new map with another --map path"
         )
-    chosen = list(sessions) if sessions is not None else [s.session for s in dataset.sessions]
     if not held:
-        return chosen
+        return list(chosen)
     last = next(reversed(held))
-    length = {s.session: len(s) for s in dataset.sessions}
+    length = {s.session: len(s) for s in available}
     unfinished = held[last] < length.get(last, 0)
+    numbers = [source.session for source in chosen]
     if resume:
-        todo = [n for n in chosen if n not in held]
-        return [last, *todo] if unfinished and last in chosen else todo
-    mapped = [n for n in chosen if n in held and not (n == last and n == chosen[0])]
+        todo = [s for s in chosen if s.session not in held]
+        first = [s for s in chosen if s.session == last]
+        return [*first, *todo] if unfinished and first else todo
+    mapped = [n for n in numbers if n in held and not (n == last and n == numbers[0])]
     if not mapped:
-        return chosen
+        return list(chosen)
     described = ", ".join(
         f"{n} ({held[n]} of {length[n]} frames)" if n in length else f"{n} ({held[n]} frames)"
         for n in held
     )
-    todo = [n for n in chosen if n not in held]
+    todo_numbers = [n for n in numbers if n not in held]
     resumed = f"session {last} from frame {held[last]}" if unfinished else ""
-    plan = ", then ".join(part for part in (resumed, ", ".join(map(str, todo))) if part)
+    plan = ", then ".join(part for part in (resumed, ", ".join(map(str, todo_numbers))) if part)
     raise MapError(
         f"session {mapped[0]} is already in map {map_path}, which holds sessions {described}; "
         f"continue with --resume ({'maps ' + plan if plan else 'nothing is left to map'}), or "
@@ -346,6 +514,17 @@ def session_list(text: str) -> list[int]:
     return numbers
 
 
+def non_negative(text: str) -> int:
+    """A non-negative integer (argparse type)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}")
+    return value
+
+
 def positive(text: str) -> int:
     """A positive integer (argparse type)."""
     try:
@@ -363,8 +542,12 @@ def _top_keys(path: str) -> set[str]:
     return set(read_toml(path))
 
 
-def _vocabulary(args: argparse.Namespace, dataset: Dataset, config: Config) -> Vocabulary | None:
-    """The vocabulary of the run: ``--vocabulary``, the dataset's, or one trained now."""
-    from gtslam.runner import dataset_vocabulary
+def _vocabulary(args: argparse.Namespace, opened: RunSources, config: Config) -> Vocabulary | None:
+    """The vocabulary of the run: ``--vocabulary``, the dataset's, or one trained now from the
+    first session."""
+    from gtslam.runner import dataset_vocabulary, source_vocabulary
 
-    return dataset_vocabulary(dataset, config, args.vocabulary, progress=not args.no_progress)
+    progress = not args.no_progress
+    if opened.dataset is not None:
+        return dataset_vocabulary(opened.dataset, config, args.vocabulary, progress=progress)
+    return source_vocabulary(opened.available[0], opened.camera, config, args.vocabulary, progress)

@@ -21,6 +21,7 @@ PRESET_CHOICES = (
     "tiny-distorted",
     "small-distorted",
     "small-fisheye",
+    "small-video",
     "paper",
 )
 FLOOR_CHOICES = ("carpet", "gravel", "grass", "aliased")
@@ -41,7 +42,8 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
             "frames: a floor that repeats, quilted stone stamps and printed tiles, and a few "
             "steps of about 20 % overlap), tiny-distorted, small-distorted and small-fisheye "
             "(the tiny and small floors through a wide lens that is not rectified: barrel "
-            "distortion k1 = -0.3, or a fisheye; camera_distortion.txt says which), paper "
+            "distortion k1 = -0.3, or a fisheye; camera_distortion.txt says which), small-video "
+            "(one pass of 300 frames over the aliased floor at a video's rate), paper "
             "(1266x711, 5 sessions of 225-249 frames on a 5 m x 4 m floor)."
         ),
     )
