@@ -19,8 +19,11 @@ from gtslam.calibration import (
 from gtslam.camera import R_CO
 from gtslam.cli import main
 from gtslam.layout import read_distortion
-from gtslam.rotations import rot_y
+from gtslam.rotations import matrix_quaternion, quaternion_matrix, quaternion_yaw, rot_y
 from gtslam.synthetic.presets import PAPER_RIG
+from hypothesis import assume, given
+from hypothesis import strategies as st
+from scipy.spatial.transform import Rotation
 
 BASE = PAPER_RIG.camera()
 LENSES = [
@@ -294,3 +297,35 @@ def test_mount_alone_does_not_read_the_pose_file(
         Dataset.open(copy, mounting=parse_mount("0,0,0.7,0,0,0"))
     args = ["run", str(copy), "--method", "odometry", "--mount", mount, "--no-progress"]
     assert main([*args, "--out", str(tmp_path / "run")]) == 0
+
+
+_UNIT = st.floats(-1.0, 1.0, allow_nan=False)
+
+
+@given(_UNIT, _UNIT, _UNIT, _UNIT)
+def test_quaternions_match_scipy_and_invert(w: float, x: float, y: float, z: float) -> None:
+    """``quaternion_matrix`` is scipy's rotation, ``matrix_quaternion`` its inverse (up to
+    sign), ``quaternion_yaw`` the heading of the rotated x axis."""
+    assume(w * w + x * x + y * y + z * z > 1e-3)
+    R = quaternion_matrix(w, x, y, z)
+    np.testing.assert_allclose(R, Rotation.from_quat([x, y, z, w]).as_matrix(), atol=1e-12)
+    back = np.array(matrix_quaternion(R))
+    q = np.array([w, x, y, z]) / np.linalg.norm([w, x, y, z])
+    assert min(np.abs(back - q).max(), np.abs(back + q).max()) < 1e-9
+    assume(np.hypot(R[0, 0], R[1, 0]) > 1e-6)  # the heading of a vertical x axis is undefined
+    assert quaternion_yaw(w, x, y, z) == pytest.approx(np.arctan2(R[1, 0], R[0, 0]), abs=1e-6)
+
+
+def test_a_zero_quaternion_is_refused() -> None:
+    with pytest.raises(ValueError, match="not a rotation quaternion"):
+        quaternion_matrix(0.0, 0.0, 0.0, 0.0)
+
+
+def test_a_mounting_from_the_optical_frame_is_the_mount_blocks() -> None:
+    from gtslam.calibration import mount_from_optical
+
+    values = (0.1, -0.02, 0.72, 179.0, 1.5, -88.0)
+    T_RC = mount_from_values(values)
+    T_RO = T_RC.copy()
+    T_RO[:3, :3] = T_RC[:3, :3] @ R_CO
+    np.testing.assert_allclose(mount_from_optical(T_RO), T_RC, atol=1e-15)

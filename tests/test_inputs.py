@@ -471,3 +471,54 @@ def test_a_recording_is_localised_on_a_stored_map(
     assert main([*dataset_args, "--no-progress", "--out", str(tmp_path / "d")]) == 0
     reference = np.genfromtxt(tmp_path / "d" / "localized.csv", delimiter=",", names=True)
     np.testing.assert_array_equal(located["x"], reference["x"])
+
+
+def test_compressed_and_mono_images_become_bgr(tiny_dataset: Dataset, tmp_path: Path) -> None:
+    """CompressedImage (PNG: lossless) and mono8 Image messages decode to the same BGR."""
+    from gtslam.inputs.bag_writer import BagWriter
+
+    image = tiny_dataset.sessions[0][3].image()
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    path = tmp_path / "kinds_ros2"
+    with BagWriter(path, "ros2") as bag:
+        ok, png = cv2.imencode(".png", image)
+        assert ok
+        compressed = bag.message(
+            "sensor_msgs/msg/CompressedImage",
+            header=bag.header(5, "cam"),
+            format="bgr8; png compressed bgr8",
+            data=png.ravel(),
+        )
+        bag.write("/compressed", 5, compressed)
+        mono = bag.message(
+            "sensor_msgs/msg/Image",
+            header=bag.header(6, "cam"),
+            height=gray.shape[0],
+            width=gray.shape[1],
+            encoding="mono8",
+            is_bigendian=0,
+            step=gray.shape[1],
+            data=gray.ravel(),
+        )
+        bag.write("/mono", 6, mono)
+    (frame,) = open_input(path, 0, InputOptions(image_topic="/compressed")).frames()
+    np.testing.assert_array_equal(frame.load(), image)
+    assert frame.timestamp_ns == 5
+    (frame,) = open_input(path, 0, InputOptions(image_topic="/mono")).frames()
+    np.testing.assert_array_equal(frame.load(), cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR))
+
+
+def test_an_image_that_cannot_be_converted_is_named(tmp_path: Path) -> None:
+    from gtslam.inputs.bag_writer import BagWriter
+
+    path = tmp_path / "bad.bag"
+    with BagWriter(path, "ros1") as bag:
+        broken = bag.message(
+            "sensor_msgs/msg/CompressedImage",
+            header=bag.header(1, "cam"),
+            format="png",
+            data=np.frombuffer(b"not a png at all", dtype=np.uint8),
+        )
+        bag.write("/camera/image/compressed", 1, broken)
+    with pytest.raises(DatasetError, match="message 0: an empty or undecodable image"):
+        open_input(path, 0, InputOptions())

@@ -45,8 +45,9 @@ def quaternion_matrix(w: float, x: float, y: float, z: float) -> NDArray[np.floa
 
 
 def quaternion_yaw(w: float, x: float, y: float, z: float) -> float:
-    """The heading [rad] of the quaternion's rotation: the angle of its x axis in the xy plane."""
-    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    """The heading [rad] of the quaternion's rotation: the angle of its x axis in the xy plane
+    (the quaternion need not be normalised)."""
+    return math.atan2(2 * (w * z + x * y), w * w + x * x - y * y - z * z)
 
 
 def matrix_quaternion(R: NDArray[np.float64]) -> tuple[float, float, float, float]:

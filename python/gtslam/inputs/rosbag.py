@@ -169,33 +169,23 @@ def _choose(reader: Any, types: Sequence[str], wanted: str | None, flag: str, pa
 
 
 def _image(message: Any, path: Path, topic: str, number: int) -> NDArray[np.uint8]:
-    """The message's image as 8-bit BGR."""
-    from rosbags.image import ImageError, message_to_cvimage
+    """The message's image as 8-bit BGR: a compressed image decoded by OpenCV, a raw one
+    converted by ``rosbags-image`` from any encoding it knows (mono, RGB, BGRA, Bayer,
+    16-bit)."""
+    from rosbags.image import ImageError, image_to_cvimage
 
     try:
-        image = message_to_cvimage(message)
-    except (ImageError, ValueError, TypeError) as error:
+        if message.__msgtype__ == "sensor_msgs/msg/CompressedImage":
+            data = np.frombuffer(bytes(message.data), dtype=np.uint8)
+            image = cv2.imdecode(data, cv2.IMREAD_COLOR) if data.size else None
+        else:
+            image = image_to_cvimage(message, "bgr8")
+    except (ImageError, ValueError, TypeError, cv2.error) as error:
         raise DatasetError(
-            f"{path}: {topic} message {number}: cannot convert the image ({error})"
+            f"{path}: {topic} message {number}: cannot convert the image to 8-bit BGR ({error})"
         ) from None
-    encoding = str(getattr(message, "encoding", "") or "")
-    if image is None or image.size == 0:
+    if image is None or image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
         raise DatasetError(f"{path}: {topic} message {number}: an empty or undecodable image")
-    if image.dtype == np.uint16:
-        image = (np.asarray(image, dtype=np.uint16) >> 8).astype(np.uint8)
-    if image.dtype != np.uint8:
-        raise DatasetError(
-            f"{path}: {topic} message {number}: {image.dtype} pixels ({encoding or 'compressed'}) "
-            "are not supported; record 8-bit images"
-        )
-    if image.ndim == 2:
-        return np.asarray(cv2.cvtColor(image, cv2.COLOR_GRAY2BGR), dtype=np.uint8)
-    if encoding.startswith("rgb"):
-        image = cv2.cvtColor(
-            image, cv2.COLOR_RGBA2BGR if image.shape[2] == 4 else cv2.COLOR_RGB2BGR
-        )
-    elif image.shape[2] == 4:
-        image = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
     return np.ascontiguousarray(image, dtype=np.uint8)
 
 
