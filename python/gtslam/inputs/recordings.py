@@ -130,6 +130,8 @@ def _write_camera(
     elif len(coefficients) > 5:
         model = "rational_polynomial"
         coefficients = np.pad(coefficients, (0, 8 - len(coefficients)))
+    else:  # plumb_bob has five: k1 k2 p1 p2 k3
+        coefficients = np.pad(coefficients, (0, 5 - len(coefficients)))
     P = np.zeros((3, 4))
     P[:, :3] = camera.K
     matrices = {"d": coefficients, "k": np.asarray(camera.K).ravel(), "r": np.eye(3).ravel()}

@@ -2,7 +2,8 @@
 ``small-printed`` (look-alike printed tape in the last session), ``paper``, the hard
 ``small-aliased`` / ``tiny-aliased`` (a floor that repeats, and steps of little overlap), and
 ``small-distorted`` / ``small-fisheye`` / ``tiny-distorted`` (the small and tiny floors through
-a wide lens that is not rectified)."""
+a wide lens that is not rectified) and ``small-video`` (one pass over the aliased floor at a
+video's frame rate)."""
 
 from __future__ import annotations
 
@@ -78,6 +79,8 @@ FISHEYE_LENS = Distortion("fisheye", (0.03, -0.01, 0.002, -0.0005))
 #: The aliased presets' driving: steps leave 30-45 % footprint overlap as usual, and about one
 #: in sixteen leaves only 17-23 % (the longest step allowed grows to fit it).
 ALIASED_PATH = PathStyle(low_overlap=(0.17, 0.23), low_overlap_probability=0.06, max_step_m=0.5)
+#: A video's driving: about 6 cm between frames (a robot at 0.6 m/s filmed at 10 fps).
+VIDEO_PATH = PathStyle(overlap=(0.8, 0.9), max_step_m=0.12, max_turn_deg=8.0)
 #: Their tape: plain tape before the second session, printed tape before the third.
 ALIASED_TAPE = TapeStyle(tapes_by_session=(TAPES, TAPES, PRINTED_TAPES))
 
@@ -131,6 +134,18 @@ PRESETS = {
         0.0007,
         (40, 40, 40),
         (0.0, 0.4, 0.75),
+    ),
+    # One pass over the aliased floor (printed tiles and quilted stone) filmed as a video is:
+    # successive frames 80-90 % overlapping, small turns between them (issue 18's single-pass
+    # video).
+    "small-video": Preset(
+        PAPER_RIG,
+        (3.6, 3.0),
+        0.0007,
+        (300,),
+        (0.0,),
+        floor_style="aliased",
+        path=VIDEO_PATH,
     ),
     "paper": Preset(
         PAPER_RIG, (5.04, 4.06), 0.0007, (236, 249, 225, 241, 230), (0.0, 0.2, 0.4, 0.6, 0.8)
