@@ -83,7 +83,7 @@ def test_every_input_kind_gives_the_datasets_poses(
     out = tmp_path / "run"
     args = ["run", *_inputs(recordings, kind), "--camera", str(tiny_dataset.root)]
     args += ["--method", "kld", "--priors", "none", "--no-progress", "--out", str(out)]
-    assert main(args) == 0
+    assert main([*args, "--no-wheel-odometry"]) == 0  # the ROS 2 bags carry odometry
     for name in ("poses.csv", "poses_final.csv", "loops.csv"):
         assert (out / name).read_text() == (dataset_run / name).read_text(), name
     frames = (out / "frames.csv").read_text().splitlines()
@@ -133,6 +133,9 @@ def test_a_bag_gives_its_camera_mounting_and_odometry(
     np.testing.assert_allclose(camera.T_RC, expected.T_RC, atol=1e-12)
     assert bag.odometry is not None
     np.testing.assert_allclose(bag.odometry.poses, tiny_dataset.sessions[1].poses(), atol=1e-12)
+    # each frame carries the odometry at its time: the driver's wheel steps (docs §13)
+    carried = np.array([frame.odometry for frame in bag.frames()])
+    np.testing.assert_allclose(carried, tiny_dataset.sessions[1].poses(), atol=1e-9)
     out = tmp_path / "run"
     args = ["run", *_inputs(recordings, "ros2"), "--method", "kld", "--no-progress"]
     assert main([*args, "--out", str(out)]) == 0

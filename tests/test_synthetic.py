@@ -221,7 +221,9 @@ def test_paths_follow_the_papers_protocol(name: str) -> None:
     # The paper's protocol leaves at least a quarter; the aliased presets' hard steps less.
     hard = preset.path.low_overlap_probability > 0
     assert overlaps_arr.min() >= (preset.path.low_overlap[0] - 0.02 if hard else 0.25)
-    assert np.mean(overlaps_arr <= 0.5) >= 0.95
+    low, high = preset.path.overlap  # the paper's 30-45 %, or a video's 80-90 %
+    assert np.mean(overlaps_arr <= high + 0.05) >= 0.95
+    assert np.mean(overlaps_arr >= low - 0.05) >= 0.9
     starts = np.array([path[0] for path in scene.paths])
     assert np.ptp(starts[:, 0]) < 0.15
     assert np.ptp(starts[:, 1]) < 0.15

@@ -23,13 +23,13 @@ from pathlib import Path
 import numpy as np
 from gtslam.config import Config
 from gtslam.dataset import Dataset
-from gtslam.evaluation.accuracy import metrics
-from gtslam.evaluation.rundata import RunData, ground_truth
+from gtslam.evaluation.rundata import ground_truth
 from gtslam.layout import CAMERA_DISTORTION_FILE
-from gtslam.runner import dataset_vocabulary, run_dataset, write_outputs
+from gtslam.runner import dataset_vocabulary, run_dataset
 from gtslam.se2 import between
 from gtslam.synthetic import generate_dataset
 from numpy.typing import NDArray
+from run_scores import scored_run
 
 VARIANTS = ("image", "keypoints", "ignored", "rectified")
 
@@ -38,19 +38,12 @@ def run_variant(dataset: Dataset, config: Config, out: Path) -> dict[str, float]
     """Run KLD over ``dataset`` into ``out`` and score it."""
     vocabulary = dataset_vocabulary(dataset, config, progress=False)
     result = run_dataset(dataset, config, vocabulary, progress=False)
-    if out.exists():
-        shutil.rmtree(out)
-    out.mkdir(parents=True)
-    write_outputs(out, result)
-    run, truth = RunData.read(out), ground_truth(dataset)
-    document = metrics([run], truth)
-    name = next(iter(document["position_rmse_m"]))
-    steps = document["odometry_steps"][name]
+    scores = scored_run(result, dataset, out)
     return {
-        "rmse_mm": 1000 * document["position_rmse_m"][name],
-        "located": 100 * document["located"][name],
-        "steps_ok": 100 * steps["true_accepted_fraction"],
-        "step_mm": 1000 * median_step_error_m(out / "frames.csv", truth),
+        "rmse_mm": scores["rmse_mm"],
+        "located": scores["located"],
+        "steps_ok": 100 * scores["steps"]["true_accepted_fraction"],
+        "step_mm": 1000 * median_step_error_m(out / "frames.csv", ground_truth(dataset)),
     }
 
 

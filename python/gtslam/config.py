@@ -73,6 +73,7 @@ __all__ = [
     "SessionConfig",
     "TextureConfig",
     "VocabularyConfig",
+    "WheelConfig",
     "read_toml",
 ]
 
@@ -429,6 +430,56 @@ class ChecksConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class WheelConfig:
+    """Wheel odometry (docs/method.md §13): the robot's motion since the previous frame, from
+    its wheel encoders, given with a frame (:meth:`gtslam.Slam.insert_frame`'s
+    ``wheel_odometry``, a dataset's ``path{K}_odometry.txt``, a bag's ``nav_msgs/Odometry``).
+
+    With ``enabled`` (the default profile; the paper profile ignores it: the authors had none)
+    and the checks on, a step enters the graph as a between factor with standard deviations
+    ``sigma_m + sigma_per_m * distance`` (x and y [m]) and ``sigma_rad + sigma_per_rad *
+    |turn|`` (theta [rad]) unless the caller gives its own, under a Cauchy kernel of constant
+    ``kernel_c`` (wheels slip: a verified loop that disagrees outweighs the step). The steps
+    since the last verified frame are the motion prior of the odometry check (the same gate,
+    their own covariance, its standard deviations at least ``gate_floor_m`` and
+    ``gate_floor_rad``: a visual fit is more precise than wheels, and the gate is there to
+    catch fits that are wrong by far). A visual step that disagrees with the wheels is
+    accepted only when it agrees with the constant-velocity prediction and the images agree as
+    over a skipped frame (the wheels slipped: their step is left out); a frame that vision
+    cannot register joins its session by the wheels alone instead of starting a fragment. With
+    ``calibrate`` the wheels' distance and turn scales are measured against the verified visual
+    steps and corrected (:class:`gtslam.wheels.WheelCalibration`).
+    """
+
+    enabled: bool = True
+    sigma_m: float = 0.003
+    sigma_per_m: float = 0.03
+    sigma_rad: float = 0.01
+    sigma_per_rad: float = 0.05
+    gate_floor_m: float = 0.01
+    gate_floor_rad: float = 0.02
+    calibrate: bool = True
+    kernel_c: float = 3.0
+
+    def __post_init__(self) -> None:
+        _flag("wheel.enabled", self.enabled)
+        _flag("wheel.calibrate", self.calibrate)
+        _number("wheel.kernel_c", self.kernel_c, 0.0)
+        _number("wheel.gate_floor_m", self.gate_floor_m, 0.0, strict=False)
+        _number("wheel.gate_floor_rad", self.gate_floor_rad, 0.0, strict=False)
+        _number("wheel.sigma_m", self.sigma_m, 0.0)
+        _number("wheel.sigma_rad", self.sigma_rad, 0.0)
+        _number("wheel.sigma_per_m", self.sigma_per_m, 0.0, strict=False)
+        _number("wheel.sigma_per_rad", self.sigma_per_rad, 0.0, strict=False)
+
+    def sigmas(self, step: tuple[float, float, float]) -> tuple[float, float, float]:
+        """The standard deviations (x [m], y [m], theta [rad]) of a wheel ``step``."""
+        distance = math.hypot(step[0], step[1])
+        linear = self.sigma_m + self.sigma_per_m * distance
+        return (linear, linear, self.sigma_rad + self.sigma_per_rad * abs(step[2]))
+
+
+@dataclass(frozen=True, slots=True)
 class VocabularyConfig:
     """How :class:`gtslam.Slam` trains a bag-of-words vocabulary when it is given none: from the
     descriptors of the map's first session, when that session ends (:meth:`Vocabulary.train`
@@ -454,6 +505,7 @@ _SECTIONS: dict[str, type[Any]] = {
     "backend": BackendConfig,
     "session": SessionConfig,
     "checks": ChecksConfig,
+    "wheel": WheelConfig,
     "vocabulary": VocabularyConfig,
 }
 
@@ -475,6 +527,7 @@ class Config:
     backend: BackendConfig = field(default_factory=BackendConfig)
     session: SessionConfig = field(default_factory=SessionConfig)
     checks: ChecksConfig = field(default_factory=ChecksConfig)
+    wheel: WheelConfig = field(default_factory=WheelConfig)
     vocabulary: VocabularyConfig = field(default_factory=VocabularyConfig)
 
     def __post_init__(self) -> None:
@@ -517,6 +570,7 @@ class Config:
             ),
             session=SessionConfig(cross_session_odometry=True, live_sessions=None),
             checks=ChecksConfig(enabled=False),
+            wheel=WheelConfig(enabled=False),
         )
 
     @classmethod
@@ -603,6 +657,10 @@ class Config:
         """A copy with ``session.priors`` replaced."""
         _choice("session.priors", priors, PRIOR_MODES)
         return replace(self, session=replace(self.session, priors=priors))  # type: ignore[arg-type]
+
+    def without_wheel_odometry(self) -> Self:
+        """A copy that ignores wheel odometry (``wheel.enabled`` false)."""
+        return replace(self, wheel=replace(self.wheel, enabled=False))
 
     def with_solver(self, solver: str) -> Self:
         """A copy with ``backend.solver`` replaced."""

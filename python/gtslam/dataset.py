@@ -19,14 +19,14 @@ import logging
 import math
 import os
 import shutil
-from collections.abc import Collection, Iterable, Iterator, Sequence
+from collections.abc import Collection, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from os import PathLike
 from pathlib import Path
 from typing import TYPE_CHECKING, Literal, overload
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gtslam.camera import Camera
 from gtslam.errors import DatasetError, printable
@@ -39,12 +39,15 @@ from gtslam.layout import (
     CameraFrame,
     Pose,
     find_path_files,
+    format_odometry,
     format_pose,
     mounting_problem,
+    odometry_file_name,
     path_file_name,
     read_distortion,
     read_intrinsics,
     read_mounting,
+    read_odometry_file,
     read_path_file,
     select_sessions,
     write_camera_files,
@@ -73,7 +76,9 @@ class Frame:
     ``source`` names where the frame is listed (``file:line``), ``image_size`` is the
     ``(width, height)`` that :meth:`image` enforces (``None``: any size up to
     :data:`gtslam.imagefile.MAX_IMAGE_PIXELS`) and ``image_kind`` the
-    :attr:`~gtslam.imagefile.ImageHeader.kind` it enforces (``None``: any).
+    :attr:`~gtslam.imagefile.ImageHeader.kind` it enforces (``None``: any). ``odometry`` is
+    the robot's wheel odometry pose ``(x, y, theta)`` in the odometry frame when the session
+    has a ``path{K}_odometry.txt`` listing the frame.
     """
 
     session: int
@@ -83,6 +88,7 @@ class Frame:
     source: str = field(default="", compare=False)
     image_size: tuple[int, int] | None = field(default=None, compare=False)
     image_kind: str | None = field(default=None, compare=False)
+    odometry: Pose | None = field(default=None, compare=False)
 
     def image(self) -> NDArray[np.uint8]:
         """Decode the image as BGR uint8 ``(H, W, 3)`` (:func:`gtslam.imagefile.load_image`).
@@ -265,6 +271,7 @@ class Dataset:
         image_format: ImageFormat = "png",
         overwrite: bool = False,
         vocabulary: StrPath | None = None,
+        odometry: Mapping[int, ArrayLike] | None = None,
     ) -> Dataset:
         """Write a dataset in the authors' layout and return it opened.
 
@@ -288,6 +295,9 @@ class Dataset:
             Replace a dataset that gtslam wrote in ``path`` (whole: nothing of it is kept).
         vocabulary
             A vocabulary file to copy in as ``vocabulary.bow``.
+        odometry
+            Per session number, the robot's wheel odometry poses ``(N, 3)`` (x, y, theta in
+            the odometry frame, one row per frame), written as ``path{K}_odometry.txt``.
 
         Raises
         ------
@@ -315,7 +325,9 @@ class Dataset:
                         f"session numbers must be distinct integers >= 0, got {number!r}"
                     )
                 written.add(int(number))
-                _write_session(root, int(number), frames, camera, image_format)
+                names = _write_session(root, int(number), frames, camera, image_format)
+                if odometry is not None and number in odometry:
+                    _write_odometry(root, int(number), names, odometry[number])
             if not written:
                 raise ValueError("no sessions to write")
             if vocabulary is not None:
@@ -430,14 +442,27 @@ class _Inside:
 def _listed_frames(inside: _Inside, number: int, path_file: Path) -> list[Frame]:
     """The frames that a path file lists, each image checked to lie inside the dataset and
     exist as a regular file (size not yet known)."""
+    odometry_file = path_file.parent / odometry_file_name(number)
+    odometry: dict[str, tuple[Pose, int]] = {}
+    if odometry_file.exists() or odometry_file.is_symlink():
+        odometry = read_odometry_file(inside.check(odometry_file))
     frames = []
-    for index, entry in enumerate(read_path_file(path_file)):
+    entries = read_path_file(path_file)
+    for index, entry in enumerate(entries):
         where = f"{path_file}:{entry.line}"
         image_path = inside.check(inside.root / entry.image, entry.image, where)
         if not image_path.is_file():
             problem = "is not a regular file" if image_path.exists() else "does not exist"
             raise DatasetError(f"{where}: image {entry.image} {problem}")
-        frames.append(Frame(number, index, image_path, entry.pose, where))
+        wheels = odometry.get(entry.image)
+        pose = None if wheels is None else wheels[0]
+        frames.append(Frame(number, index, image_path, entry.pose, where, odometry=pose))
+    unknown = odometry.keys() - {entry.image for entry in entries}
+    if unknown:
+        image = min(unknown, key=lambda name: odometry[name][1])
+        raise DatasetError(
+            f"{odometry_file}:{odometry[image][1]}: {image} is not a frame of {path_file.name}"
+        )
     return frames
 
 
@@ -468,7 +493,8 @@ def _write_session(
     frames: Iterable[tuple[NDArray[np.uint8], Sequence[float]]],
     camera: Camera,
     image_format: ImageFormat,
-) -> None:
+) -> list[str]:
+    """Write one session's images and path file; the images' names in the path file."""
     import cv2
 
     folder = f"session_{number}"
@@ -494,3 +520,17 @@ def _write_session(
     if not lines:
         raise ValueError(f"session {number} has no frames; every session needs at least one")
     (root / path_file_name(number)).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return lines[::2]
+
+
+def _write_odometry(root: Path, number: int, names: list[str], poses: ArrayLike) -> None:
+    """Write session ``number``'s wheel odometry file: ``poses`` ``(N, 3)``, one per image."""
+    array = np.asarray(poses, dtype=np.float64)
+    if array.shape != (len(names), 3) or not np.isfinite(array).all():
+        raise ValueError(
+            f"session {number}: the odometry must be {len(names)} rows of three finite numbers "
+            f"(x, y, theta), got shape {array.shape}"
+        )
+    lines = (format_odometry(name, (x, y, t)) for name, (x, y, t) in zip(names, array, strict=True))
+    text = "".join(line + "\n" for line in lines)
+    (root / odometry_file_name(number)).write_text(text, encoding="utf-8")

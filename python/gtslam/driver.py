@@ -22,6 +22,7 @@ from gtslam.config import PriorMode
 from gtslam.dataset import Session
 from gtslam.errors import DatasetError, MapError
 from gtslam.records import FrameInput
+from gtslam.se2 import between
 from gtslam.slam import Slam
 
 __all__ = [
@@ -41,12 +42,14 @@ __all__ = [
 class SourceFrame:
     """One frame of a source: the BGR image or a function returning it, the robot's
     ground-truth ``world_from_robot`` pose (x, y, theta) [m, rad] when known, the capture time
-    [ns] when known, and the source's ``(session, frame index)`` ids."""
+    [ns] when known, the source's ``(session, frame index)`` ids and the robot's wheel
+    odometry pose (x, y, theta in the odometry frame [m, rad]) when known."""
 
     image: NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
     truth: tuple[float, float, float] | None
     timestamp_ns: int | None
     source: tuple[int, int]
+    odometry: tuple[float, float, float] | None = None
 
     def load(self) -> NDArray[np.uint8]:
         """The image (loaded now if the source holds a loader)."""
@@ -84,7 +87,8 @@ class DatasetSource:
     def frames(self, start: int = 0) -> Iterator[SourceFrame]:
         for position in range(start, len(self.data)):
             frame = self.data[position]
-            yield SourceFrame(frame.image, frame.pose, None, (self.data.session, frame.index))
+            ids = (self.data.session, frame.index)
+            yield SourceFrame(frame.image, frame.pose, None, ids, frame.odometry)
 
 
 def dataset_sources(sessions: Sequence[Session]) -> list[DatasetSource]:
@@ -196,10 +200,25 @@ def drive(
             if source.session not in stored:
                 slam.new_session(source.session)
             inputs = (
-                FrameInput(frame.image, priors(position, frame), frame.source)
-                for position, frame in enumerate(source.frames(start), start)
+                FrameInput(frame.image, priors(position, frame), frame.source, wheel)
+                for position, frame, wheel in _with_wheel_steps(source.frames(start), start)
             )
             for _ in slam.insert_frames(inputs):
                 bar.update()
             snapshots[source.session] = slam.poses()[source.session]
     return snapshots
+
+
+def _with_wheel_steps(
+    frames: Iterator[SourceFrame], start: int
+) -> Iterator[tuple[int, SourceFrame, tuple[float, float, float] | None]]:
+    """Each frame with its position and its wheel step from the frame before it (``None``
+    for the first, and where either frame's odometry pose is unknown)."""
+    previous: SourceFrame | None = None
+    for position, frame in enumerate(frames, start):
+        step = None
+        if previous is not None and previous.odometry is not None and frame.odometry is not None:
+            x, y, theta = (float(v) for v in between(previous.odometry, frame.odometry))
+            step = (x, y, theta)
+        yield position, frame, step
+        previous = frame

@@ -189,14 +189,17 @@ class PoseGraph:
         """Queue ``BetweenFactorPose2(key_a, key_b, T)``: ``T = a_from_b`` is the pose of frame b
         in frame a (``pose_a.between(pose_b)``), with covariance ``cov`` in b's tangent space
         (x, y, theta) and an optional robust kernel (see :func:`covariance_model`). ``loop``
-        marks a loop closure, after which iSAM2 runs its extra updates."""
+        marks a loop closure, after which iSAM2 runs its extra updates. A factor that is
+        neither a loop nor plain Gaussian (a wheel odometry step, docs/method.md §13) is no
+        odometry step for healing: it costs what a loop costs to reject and ends the runs of
+        odometry steps that healing searches."""
         noise = covariance_model(cov, kernel, kernel_c)
         slot, ends = self._next_slot, (int(key_a), int(key_b))
         if loop:
             self._loop_slots[ends] = slot
             self._queued_loops.append(slot)
             self._held.update(ends)
-        else:
+        elif kernel == "none":
             self._odometry_ends[slot] = ends
             self._odometry_into[ends[1]] = slot
             self._odometry_out_of.setdefault(ends[0], []).append(slot)

@@ -7,8 +7,10 @@ nine row-major values of a 3x3 homogeneous SE(2) matrix ``r00 r01 x r10 r11 y 0 
 Beside the path files lie ``camera_matrix.txt`` (the 3x3 intrinsics ``K``), ``camera_pose.txt``
 (the 4x4 ``T_RC``), optionally ``camera_distortion.txt`` (one line: the lens distortion
 coefficients in OpenCV's order ``k1 k2 p1 p2 [k3 [k4 k5 k6]]``, or the word ``fisheye`` and
-``k1 k2 k3 k4``; without it the images are rectified) and optionally ``vocabulary.bow``. Numbers
-are whitespace separated.
+``k1 k2 k3 k4``; without it the images are rectified) and optionally ``vocabulary.bow``. A
+session may have a wheel odometry file ``path{K}_odometry.txt``: one ``IMAGE X Y THETA`` line
+per frame, the robot's pose in the odometry frame as its wheels integrate it. Numbers are
+whitespace separated.
 
 Every malformed case raises :class:`~gtslam.errors.DatasetError` with a ``file:line:`` prefix.
 """
@@ -57,6 +59,39 @@ class PathEntry(NamedTuple):
 def path_file_name(session: int) -> str:
     """The name of session ``session``'s path file."""
     return f"path{session}_meters.txt"
+
+
+def odometry_file_name(session: int) -> str:
+    """The name of session ``session``'s optional wheel odometry file."""
+    return f"path{session}_odometry.txt"
+
+
+def read_odometry_file(path: Path) -> dict[str, tuple[Pose, int]]:
+    """Parse a wheel odometry file: one ``IMAGE X Y THETA`` line per frame (the image path as
+    its path file writes it; the robot's pose in the odometry frame as the wheels integrate
+    it [m, m, rad]; ``#`` starts a comment). Returns each image's pose and line number;
+    :class:`DatasetError` naming the line for a malformed one or an image listed twice."""
+    entries: dict[str, tuple[Pose, int]] = {}
+    for number, line in enumerate(_read_text(path).splitlines(), 1):
+        content = line.split("#", 1)[0].strip()
+        if not content:
+            continue
+        parts = content.rsplit(None, 3)
+        if len(parts) != 4:
+            raise DatasetError(f"{path}:{number}: expected 'IMAGE X Y THETA', got {content!r}")
+        x, y, theta = _parse_numbers(path, number, " ".join(parts[1:]), 3, "odometry values")
+        if parts[0] in entries:
+            raise DatasetError(
+                f"{path}:{number}: {parts[0]} is listed twice (first at line "
+                f"{entries[parts[0]][1]})"
+            )
+        entries[parts[0]] = ((float(x), float(y), float(theta)), number)
+    return entries
+
+
+def format_odometry(image: str, pose: Pose) -> str:
+    """The odometry file's line of ``image`` at ``pose``, every value printed to round-trip."""
+    return " ".join((image, *(repr(float(v)) for v in pose)))
 
 
 #: Largest session number (sessions are 64-bit signed integers in a map file).

@@ -22,17 +22,19 @@ _END = object()
 
 Observe: TypeAlias = "Callable[[NDArray[np.uint8]], Observation]"
 Insert: TypeAlias = (
-    "Callable[[Observation, ArrayLike | gtsam.Pose2 | None, tuple[int, int] | None], int]"
+    "Callable[[Observation, ArrayLike | gtsam.Pose2 | None, tuple[int, int] | None, "
+    "ArrayLike | None, ArrayLike | None], int]"
 )
 
 
 def insert_with_lookahead(
     observe: Observe, insert: Insert, frames: Iterable[FrameInput]
 ) -> Iterator[int]:
-    """Yield ``insert(observation, prior, source)`` for each of ``frames`` in order, with the
-    next frame's ``observe`` running on a worker thread meanwhile. ``frames`` is read one
-    frame ahead of the insertions (nothing runs before the first ``next``); when the next item
-    is unusable or the input raises, the current frame is still inserted before the error."""
+    """Yield ``insert(observation, prior, source, wheel_odometry, wheel_sigmas)`` (the fields
+    of each of ``frames``) in order, with the next frame's ``observe`` running on a worker
+    thread meanwhile. ``frames`` is read one frame ahead of the insertions (nothing runs before
+    the first ``next``); when the next item is unusable or the input raises, the current frame
+    is still inserted before the error."""
     with ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
         items = iter(frames)
         ahead = _submit(worker, observe, next(items, _END))
@@ -42,9 +44,9 @@ def insert_with_lookahead(
             try:
                 ahead = _submit(worker, observe, next(items, _END))
             except Exception:
-                yield insert(observation, item.prior, item.source)
+                yield _insert(insert, observation, item)
                 raise
-            yield insert(observation, item.prior, item.source)
+            yield _insert(insert, observation, item)
 
 
 def _submit(
@@ -57,3 +59,7 @@ def _submit(
         raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {type(item).__name__}")
     image = item.image
     return item, worker.submit(lambda: observe(image() if callable(image) else image))
+
+
+def _insert(insert: Insert, observation: Observation, item: FrameInput) -> int:
+    return insert(observation, item.prior, item.source, item.wheel_odometry, item.wheel_sigmas)

@@ -56,10 +56,12 @@ class LoopCloser:
         self, state: MapState, frame: int, vector: BowVector, kld: float, times: StageTimes
     ) -> None:
         """Verify the best candidates of ``frame`` (of the current session) in score order,
-        within the caps of ``config.loop``, recording each in ``state.loops``. A frame of a
-        floating fragment gathers links: it verifies up to ``checks.attach_loops`` times as
-        many candidates and does not stop at ``loop.max_loops`` until its fragment attaches;
-        links (loops to another part) never count towards ``loop.max_loops``."""
+        within the caps of ``config.loop``, recording each in ``state.loops``; candidates of
+        the same graph inside ``loop.window_frames`` only from before the session's last frame
+        joined by wheel odometry alone (docs/method.md §13), which no visual step links. A
+        frame of a floating fragment gathers links: it verifies up to ``checks.attach_loops``
+        times as many candidates and does not stop at ``loop.max_loops`` until its fragment
+        attaches; links (loops to another part) never count towards ``loop.max_loops``."""
         settings = self._config.loop
         widen = 1 if state.located(frame) else self._config.checks.attach_loops
         most = None if settings.max_candidates is None else settings.max_candidates * widen
@@ -70,9 +72,12 @@ class LoopCloser:
         results = state.places.query(vector, top_k=top_k, min_score=settings.bow_min_score)
         times.place_s += perf_counter() - tick
         verified = accepted = 0
+        session = state.current
+        bridge = -1 if session is None else session.last_bridge
         for candidate, score in results:
             joined = state.part[candidate] == state.part[frame]
-            if joined and frame - candidate < settings.window_frames:
+            # Within the window odometry links the frames already, unless only the wheels do.
+            if joined and frame - candidate < settings.window_frames and not candidate < bridge:
                 continue
             if state.part[candidate] < MAP_GRAPH:  # dropped with its session's map
                 continue

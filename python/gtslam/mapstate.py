@@ -36,7 +36,10 @@ class SessionTrack:
     (``previous_from_current`` per frame; ``has_step`` says whether there is one to predict
     from), the ``verified`` frame the next frame is registered to, the ``pending`` frame
     (the last one, when it could not be verified: tried next as well; -1 without one) and
-    the number of ``fragments`` the session has started."""
+    the number of ``fragments`` the session has started. ``wheel_from_verified`` is the wheel
+    odometry from the ``verified`` frame to the last frame, with its covariance (``None``
+    while a step since then had none, and after a map is reopened: it is not stored);
+    ``last_bridge`` the session's last frame joined by its wheel odometry alone (-1: none)."""
 
     session_id: int
     position: int
@@ -46,6 +49,8 @@ class SessionTrack:
     pending: int = -1
     has_step: bool = False
     fragments: int = 0
+    wheel_from_verified: tuple[gtsam.Pose2, NDArray[np.float64]] | None = None
+    last_bridge: int = -1
 
 
 @dataclass(slots=True, eq=False)
@@ -265,6 +270,8 @@ class MapState:
         session.last_transform = pose2(stored.last_transform)
         session.verified, session.pending = stored.verified, stored.pending
         session.has_step, session.fragments = stored.has_step, stored.fragments
+        if record.odometry == "wheel":
+            session.last_bridge = record.frame
         self.records.append(record)
         self.loops.extend(stored.loops)
         self.links.extend(

@@ -20,13 +20,15 @@ from dataclasses import dataclass
 
 import gtsam
 import numpy as np
+from numpy.typing import NDArray
 
-from gtslam.config import Config
+from gtslam.config import Config, WheelConfig
 from gtslam.graph import PoseGraph
 from gtslam.mapstate import MapState, SessionTrack
 from gtslam.records import MAP_GRAPH, OdometryStatus, Reason, StageTimes
 from gtslam.registration import MotionPrior, Registrar, Registration
 from gtslam.se2 import as_array, pose2
+from gtslam.wheels import WheelCalibration, WheelStep
 
 __all__ = ["Odometry", "Step"]
 
@@ -78,6 +80,7 @@ class Odometry:
     def __init__(self, config: Config, registrar: Registrar) -> None:
         self._config = config
         self._registrar = registrar
+        self._calibration = WheelCalibration()
 
     def add(
         self,
@@ -86,11 +89,14 @@ class Odometry:
         frame: int,
         world_from_prior: gtsam.Pose2 | None,
         times: StageTimes,
+        wheel: WheelStep | None = None,
     ) -> Step:
         """Add ``frame`` (not yet in ``session.frames``) to a graph with its initial guess,
-        its odometry factor and its prior (``world_from_prior``, the caller's pose of it)."""
+        its odometry factor and its prior (``world_from_prior``, the caller's pose of it);
+        ``wheel``, the wheel odometry since the session's previous frame (the checks'
+        profile only, docs/method.md §13)."""
         if self._config.checks.enabled:
-            step = self._verified(state, session, frame, world_from_prior, times)
+            step = self._verified(state, session, frame, world_from_prior, times, wheel)
             if world_from_prior is not None and step.status != "first":
                 self._anchor(state, frame, world_from_prior)
             return step
@@ -118,9 +124,11 @@ class Odometry:
         frame: int,
         world_from_prior: gtsam.Pose2 | None,
         times: StageTimes,
+        wheel: WheelStep | None,
     ) -> Step:
         if not session.frames:
             session.verified, session.pending, session.has_step = frame, -1, False
+            session.wheel_from_verified = (gtsam.Pose2(), np.zeros((3, 3)))
             if world_from_prior is None and frame > 0:  # (a fresh map per session too)
                 self._start_fragment(state, session, frame)  # the session's first part: 0
                 return Step("first")
@@ -130,24 +138,81 @@ class Odometry:
             self._prior(state.graph, frame, origin)
             state.graph.insert(frame, origin)
             return Step("first")
-        verified = session.verified
+        verified, previous = session.verified, session.frames[-1]
+        raw = wheel
+        if wheel is not None and self._config.wheel.calibrate:
+            wheel = self._calibration.corrected(wheel)
+        wheels = _accumulated(session.wheel_from_verified, wheel)
+        session.wheel_from_verified = wheels
         prediction = self._prediction(session, frame)
+        if wheels is not None:
+            prediction = _wheel_prior(wheels, prediction, self._config.wheel)
         skip = frame - verified > 1
         fit = self._registrar.register(
             state.view(verified), state.view(frame), times, prediction, skip, loose=True
         )
         if fit.usable:
-            return self._join(state, session, verified, frame, fit)
-        if session.pending >= 0:
-            retry = self._registrar.register(
-                state.view(session.pending), state.view(frame), times, loose=True
-            )
-            if retry.usable:
-                return self._join(state, session, session.pending, frame, retry)
-        session.fragments += 1
-        self._start_fragment(state, session, frame)
-        session.pending = frame
-        return Step.of("fragment", fit, fragment=session.fragments)
+            step = self._join(state, session, verified, frame, fit)
+        elif (
+            session.pending >= 0
+            and (
+                retry := self._registrar.register(
+                    state.view(session.pending), state.view(frame), times, loose=True
+                )
+            ).usable
+        ):
+            step = self._join(state, session, session.pending, frame, retry)
+        elif wheel is not None:
+            return self._wheel_join(state, session, previous, frame, wheel, fit)
+        else:
+            session.fragments += 1
+            self._start_fragment(state, session, frame)
+            session.pending = frame
+            return Step.of("fragment", fit, fragment=session.fragments)
+        if wheel is None or raw is None or step.reason == "slip":
+            return step
+        if step.source == previous and step.pose is not None:
+            self._calibration.observe(raw, step.pose)
+        if state.part[previous] == state.part[frame]:
+            self._add_wheel_factor(state.graph_of(frame), previous, frame, wheel)
+        return step
+
+    def _add_wheel_factor(
+        self, graph: PoseGraph, previous: int, frame: int, wheel: WheelStep
+    ) -> None:
+        """The wheel step as a between factor with the Cauchy kernel of ``wheel.kernel_c``
+        (wheels slip: a verified loop that disagrees outweighs it)."""
+        c = self._config.wheel.kernel_c
+        graph.add_between(previous, frame, pose2(wheel.pose), wheel.cov, "cauchy", c)
+
+    def _wheel_join(
+        self,
+        state: MapState,
+        session: SessionTrack,
+        previous: int,
+        frame: int,
+        wheel: WheelStep,
+        fit: Registration,
+    ) -> Step:
+        """Add ``frame`` to ``previous``'s graph by the wheel step alone (no visual step
+        verified): the session stays in one piece; the next frame is registered to this one as
+        well (``pending``)."""
+        part = state.part[previous]
+        graph = state.graph_by_id(part)
+        previous_from_frame = pose2(wheel.pose)
+        state.add_to_part(frame, part)
+        self._add_wheel_factor(graph, previous, frame, wheel)
+        graph.insert(frame, graph.pose(previous).compose(previous_from_frame))
+        session.pending, session.last_bridge = frame, frame
+        return Step(
+            "wheel",
+            fit.reason,
+            fit.inliers,
+            fit.matches,
+            previous,
+            wheel.pose,
+            state.records[previous].fragment,
+        )
 
     def _prediction(self, session: SessionTrack, frame: int) -> MotionPrior | None:
         """The constant-velocity prediction of ``session.verified``-to-``frame``."""
@@ -175,6 +240,7 @@ class Odometry:
         session.last_transform = gtsam.Pose2.Expmap(gtsam.Pose2.Logmap(source_from_frame) / gap)
         session.has_step = True
         session.verified, session.pending = frame, -1
+        session.wheel_from_verified = (gtsam.Pose2(), np.zeros((3, 3)))
         return Step.of("ok", fit, source, state.records[source].fragment)
 
     def _start_fragment(self, state: MapState, session: SessionTrack, frame: int) -> None:
@@ -226,3 +292,31 @@ class Odometry:
         graph.add_between(previous, frame, previous_from_frame, cov)
         step = Step.of(status, fit, previous if fit.estimate is not None else -1)
         return step, graph.pose(previous).compose(previous_from_frame)
+
+
+def _accumulated(
+    so_far: tuple[gtsam.Pose2, NDArray[np.float64]] | None, wheel: WheelStep | None
+) -> tuple[gtsam.Pose2, NDArray[np.float64]] | None:
+    """The wheel odometry from the verified frame to this one: ``so_far`` (to the previous
+    frame) composed with ``wheel``, the covariance carried into the new frame; ``None`` when
+    either is unknown."""
+    if so_far is None or wheel is None:
+        return None
+    pose, cov = so_far
+    step = pose2(wheel.pose)
+    back = step.inverse().AdjointMap()
+    return pose.compose(step), back @ cov @ back.T + wheel.cov
+
+
+def _wheel_prior(
+    wheels: tuple[gtsam.Pose2, NDArray[np.float64]],
+    constant_velocity: MotionPrior | None,
+    settings: WheelConfig,
+) -> MotionPrior:
+    """The motion prior of the wheels since the verified frame (standard deviations at least
+    the gate's floor), the constant-velocity prediction behind it."""
+    pose, cov = wheels
+    x, y, theta = (float(v) for v in as_array(pose))
+    floor = (settings.gate_floor_m, settings.gate_floor_m, settings.gate_floor_rad)
+    sx, sy, st = (max(float(v), f) for v, f in zip(np.sqrt(np.diag(cov)), floor, strict=True))
+    return MotionPrior((x, y, theta), (sx, sy, st), constant_velocity)

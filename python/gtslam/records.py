@@ -44,14 +44,20 @@ __all__ = [
 #: frame starts a new fragment of its session, docs/method.md §10), ``"fallback"`` (the paper
 #: profile: matching or estimation failed, so the previous transform with the fallback
 #: covariance), ``"boundary"`` (the paper profile's odometry factor from the previous
-#: session's last frame) or ``"boundary-skipped"`` (that cross-session match failed; no factor).
-OdometryStatus = Literal["first", "ok", "fragment", "fallback", "boundary", "boundary-skipped"]
+#: session's last frame), ``"boundary-skipped"`` (that cross-session match failed; no factor)
+#: or ``"wheel"`` (no step could be verified and the frame joined its session by its wheel
+#: odometry alone, docs/method.md §13).
+OdometryStatus = Literal[
+    "first", "ok", "fragment", "fallback", "boundary", "boundary-skipped", "wheel"
+]
 #: Why a fit (odometry or loop candidate) was accepted or rejected: the gates of
 #: docs/method.md §6.1 and the checks of §10 (``"support"``, ``"ambiguous"``, ``"motion"``,
 #: ``"photometric"``); ``"link"`` is a verified loop between two parts of the map that are not
-#: joined yet (a fragment and the map): it becomes a factor when they join.
+#: joined yet (a fragment and the map): it becomes a factor when they join; ``"slip"`` an
+#: odometry step accepted against the wheel odometry, which slipped (docs/method.md §13).
 Reason = Literal[
     "accepted",
+    "slip",
     "no-overlap",
     "few-matches",
     "estimation-failed",
@@ -179,12 +185,14 @@ class Observation:
 @dataclass(frozen=True, slots=True, eq=False)
 class FrameInput:
     """One frame for :meth:`gtslam.Slam.insert_frames`: the BGR image, or a function that
-    returns it (called on the worker thread, so loading overlaps too), and the ``prior`` and
-    ``source`` of :meth:`gtslam.Slam.insert_frame`."""
+    returns it (called on the worker thread, so loading overlaps too), and the ``prior``,
+    ``source``, ``wheel_odometry`` and ``wheel_sigmas`` of :meth:`gtslam.Slam.insert_frame`."""
 
     image: NDArray[np.uint8] | Callable[[], NDArray[np.uint8]]
     prior: ArrayLike | gtsam.Pose2 | None = None
     source: tuple[int, int] | None = None
+    wheel_odometry: ArrayLike | None = None
+    wheel_sigmas: ArrayLike | None = None
 
 
 @dataclass(frozen=True, slots=True)

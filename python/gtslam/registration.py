@@ -44,10 +44,14 @@ class View:
 @dataclass(frozen=True, slots=True)
 class MotionPrior:
     """The predicted ``query_from_train`` of an odometry step (x, y, theta) and the standard
-    deviations (x [m], y [m], theta [rad]) of the prediction."""
+    deviations (x [m], y [m], theta [rad]) of the prediction; ``fallback``, a second
+    prediction a fit may agree with instead (the constant-velocity one behind the wheels': a
+    fit that agrees only with it is a ``"slip"`` of the wheels and must agree photometrically
+    as a step over an unverified frame must)."""
 
     pose: tuple[float, float, float]
     sigmas: tuple[float, float, float]
+    fallback: MotionPrior | None = None
 
     def distance(self, pose: ArrayLike) -> float:
         """The Mahalanobis distance of ``pose`` from the prediction (the error's components
@@ -182,7 +186,7 @@ class Registrar:
             reason, ncc = self._check(
                 query, train, estimate, len(points_query), motion, skip, contested or attempt > 0
             )
-            if reason == "accepted":
+            if reason in ("accepted", "slip"):
                 return Registration(count, estimate, reason, estimate.inliers, ncc)
             first = first or Registration(count, None, reason, estimate.inliers, ncc)
             if reason == "support":
@@ -207,8 +211,9 @@ class Registrar:
         skip: bool,
         contested: bool,
     ) -> tuple[Reason, float]:
-        """The first check ``estimate`` fails (``"accepted"`` if none) and its NCC;
-        ``contested``: a better-supported motion was rejected before it. A fit whose runner-up
+        """The first check ``estimate`` fails (``"accepted"`` if none, ``"slip"`` if it passed
+        against the motion prior's fallback only) and its NCC; ``contested``: a
+        better-supported motion was rejected before it. A fit whose runner-up
         has more than ``max_runner_up_ratio`` of its inliers is ambiguous unless the images
         agree at ``strict_min_ncc``: geometry cannot choose between the two, the pixels can. A
         *clear* fit (no distinct runner-up, ``clear_inlier_fraction`` of the matches explained,
@@ -217,8 +222,12 @@ class Registrar:
         inliers = estimate.inliers
         if inliers < checks.min_inliers or inliers < checks.min_inlier_fraction * matches:
             return "support", math.nan
+        passed: Reason = "accepted"
         if motion is not None and motion.distance(estimate.pose) > checks.max_motion_mahalanobis:
-            return "motion", math.nan
+            fallback = motion.fallback
+            if fallback is None or fallback.distance(estimate.pose) > checks.max_motion_mahalanobis:
+                return "motion", math.nan
+            passed, skip = "slip", True  # the wheels disagree: the pixels must agree strictly
         clear = (
             estimate.runner_up_inliers == 0
             and inliers >= checks.clear_inlier_fraction * matches
@@ -226,7 +235,7 @@ class Registrar:
         )
         ncc = math.nan
         if clear:  # no rival motion and (nearly) every match explained: no pixels needed
-            return "accepted", ncc
+            return passed, ncc
         if query.thumbnail is not None and train.thumbnail is not None:
             ncc = photometric_agreement(
                 query.thumbnail,
@@ -243,7 +252,7 @@ class Registrar:
             needed = max(needed, checks.ambiguous_min_ncc)
         if skip:
             needed = max(needed, checks.strict_min_ncc)
-        return ("photometric" if ncc < needed else "accepted"), ncc
+        return ("photometric" if ncc < needed else passed), ncc
 
 
 def robust_fit(

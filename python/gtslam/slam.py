@@ -42,6 +42,7 @@ from gtslam.rectify import feature_camera
 from gtslam.registration import Registrar
 from gtslam.se2 import as_array, pose2
 from gtslam.threads import serialised
+from gtslam.wheels import checked_wheel_step
 
 __all__ = ["FrameInput", "FrameRecord", "LoopRecord", "Observation", "Slam", "StageTimes"]
 
@@ -268,6 +269,8 @@ class Slam:
         image_bgr: NDArray[np.uint8] | Observation,
         prior: ArrayLike | gtsam.Pose2 | None = None,
         source: tuple[int, int] | None = None,
+        wheel_odometry: ArrayLike | None = None,
+        wheel_sigmas: ArrayLike | None = None,
     ) -> int:
         """Add the next image of the current session and return its global frame id.
 
@@ -279,6 +282,8 @@ class Slam:
         one a later session floats as a fragment until loops place it (default profile).
         ``source`` holds the caller's ids of the frame (``gtslam run`` passes the dataset's
         session and frame index), kept in :meth:`frames` and in the map file.
+        ``wheel_odometry`` ``(dx, dy, dtheta)`` [m, rad], the wheels' motion since the previous
+        frame in its frame, with ``wheel_sigmas`` (default ``config.wheel``): docs/method.md §13.
 
         Raises
         ------
@@ -287,7 +292,7 @@ class Slam:
         ValueError
             The observation was made for a different method, ORB, ground projection or camera.
         FrameError
-            The image has the wrong shape or size, or the prior is not three finite numbers
+            The image has the wrong shape or size, or the prior or wheel odometry is not valid
             (a :class:`GtslamError` and a ``ValueError``); nothing is inserted or stored.
         MapError
             The map file is read-only or cannot be written.
@@ -297,8 +302,8 @@ class Slam:
         self._writable()
         try:
             world_from_prior = None if prior is None else pose2(prior)
-            if source is not None:
-                source = (int(source[0]), int(source[1]))
+            source = None if source is None else (int(source[0]), int(source[1]))
+            wheel = checked_wheel_step(wheel_odometry, wheel_sigmas, self.config)
         except ValueError as error:
             raise FrameError(str(error)) from error
         ahead = image_bgr.seconds if isinstance(image_bgr, Observation) else 0.0
@@ -315,13 +320,12 @@ class Slam:
         state.add_features(observation.features)
         state.thumbnails.append(observation.thumbnail)
         times.features_s = ahead + perf_counter() - start
-
         loops_before = len(state.loops)
         tick = perf_counter()
         vector = state.places.vector(observation.features)
         state.places.add(frame, observation.features, vector)
         times.place_s += perf_counter() - tick
-        step = self._odometry.add(state, session, frame, world_from_prior, times)
+        step = self._odometry.add(state, session, frame, world_from_prior, times, wheel)
         part = state.part[frame]
         session.frames.append(frame)
 

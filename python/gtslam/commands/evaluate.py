@@ -13,7 +13,13 @@ import logging
 import math
 from typing import TYPE_CHECKING
 
-from gtslam.commands.run import PROFILE_CHOICES, add_output_options, add_priors_option, positive
+from gtslam.commands.run import (
+    PROFILE_CHOICES,
+    add_output_options,
+    add_priors_option,
+    add_wheel_option,
+    positive,
+)
 from gtslam.methods import METHODS
 
 if TYPE_CHECKING:
@@ -75,6 +81,7 @@ def add_options(parser: argparse.ArgumentParser) -> None:
         help="cell size of the floor wear map (default: 0.25)",
     )
     add_priors_option(parser)
+    add_wheel_option(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bars")
 
 
@@ -124,6 +131,7 @@ def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> Evaluati
         wear_cell_m=args.wear_cell,
         progress=not args.no_progress,
         priors=getattr(args, "priors", None) or "auto",
+        wheel_odometry=not getattr(args, "no_wheel_odometry", False),
     )
 
 

@@ -78,6 +78,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     )
     parser.add_argument("--backend", choices=("isam2", "batch"), help="override the back end")
     add_priors_option(parser)
+    add_wheel_option(parser)
     parser.add_argument("--config", metavar="FILE", help="TOML file over the profile's values")
     parser.add_argument(
         "--vocabulary",
@@ -300,6 +301,16 @@ def add_priors_option(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_wheel_option(parser: argparse.ArgumentParser) -> None:
+    """``--no-wheel-odometry``, shared by ``run`` and ``evaluate``."""
+    parser.add_argument(
+        "--no-wheel-odometry",
+        action="store_true",
+        help="ignore the wheel odometry of the input (path{K}_odometry.txt, a bag's "
+        "nav_msgs/Odometry); the paper profile always does",
+    )
+
+
 def add_output_options(parser: argparse.ArgumentParser) -> None:
     """``--overwrite`` and ``--allow-outside``, shared by the commands that read a dataset and
     write a folder."""
@@ -495,6 +506,8 @@ def resolve_config(args: argparse.Namespace) -> Config | None:
         config = config.with_solver(args.backend)
     if getattr(args, "priors", None) is not None:
         config = config.with_priors(args.priors)
+    if getattr(args, "no_wheel_odometry", False):
+        config = config.without_wheel_odometry()
     return config
 
 

@@ -68,6 +68,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
         "along the same paths on the same floor (the set without distortion, for comparisons)",
     )
     parser.add_argument(
+        "--wheel-odometry",
+        action="store_true",
+        help="also write each session's wheel odometry (path{K}_odometry.txt) from the true "
+        "path: per-step noise, a 1-2 %% scale error and occasional slips of 2-5 cm",
+    )
+    parser.add_argument(
         "--overwrite",
         action="store_true",
         help="replace a dataset gtslam wrote in OUT (a folder holding other files is refused)",
@@ -90,6 +96,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         rectified=args.rectified,
         floor=args.floor,
+        wheel_odometry=args.wheel_odometry,
     )
     echo(dataset.summary())
     return 0

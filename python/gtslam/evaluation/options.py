@@ -14,8 +14,9 @@ __all__ = ["EvaluationOptions"]
 class EvaluationOptions:
     """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, ``jobs`` worker processes,
     the timing profile of ``timing_methods`` (``None``: every evaluated method; empty: none)
-    with ``timing_repeats`` instances per data point, the wear-map cell size [m] and the
-    runs' ``priors`` (:data:`gtslam.config.PriorMode`)."""
+    with ``timing_repeats`` instances per data point, the wear-map cell size [m], the
+    runs' ``priors`` (:data:`gtslam.config.PriorMode`) and whether they use the dataset's
+    ``wheel_odometry``."""
 
     methods: tuple[str, ...] = field(default_factory=lambda: tuple(METHODS))
     profiles: tuple[str, ...] = ("default",)
@@ -25,6 +26,7 @@ class EvaluationOptions:
     wear_cell_m: float = 0.25
     progress: bool = True
     priors: str = "auto"
+    wheel_odometry: bool = True
 
     def __post_init__(self) -> None:
         unknown = [m for m in (*self.methods, *(self.timing_methods or ())) if m not in METHODS]

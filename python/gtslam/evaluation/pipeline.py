@@ -60,15 +60,19 @@ def evaluate(
     return output.path / paths.REPORT_MD
 
 
+def _config(profile: str, method: str, options: EvaluationOptions) -> Config:
+    """The configuration of one evaluated run."""
+    config = Config.for_profile(profile, method).with_priors(options.priors)
+    return config if options.wheel_odometry else config.without_wheel_odometry()
+
+
 def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_outside: bool) -> None:
     """Write the whole report into the new folder ``out``."""
     from tqdm import tqdm
 
     both = len(options.profiles) > 1
     configs = {
-        result_name(method, profile, both): Config.for_profile(profile, method).with_priors(
-            options.priors
-        )
+        result_name(method, profile, both): _config(profile, method, options)
         for profile in options.profiles
         for method in options.methods
     }

@@ -11,12 +11,15 @@
   (default ``base_link``) to the images' ``frame_id``, an optical frame (x right, y down, z
   along the axis).
 - **Odometry**: the one ``nav_msgs/Odometry`` topic, or ``--odom-topic``; its planar pose
-  (x, y, yaw) is kept as an :class:`~gtslam.inputs.OdometryTrack`.
+  (x, y, yaw) is kept as an :class:`~gtslam.inputs.OdometryTrack`, and each frame carries the
+  pose at its time (interpolated): the session driver gives the steps between frames to the
+  map as wheel odometry (docs/method.md §13).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
@@ -108,7 +111,17 @@ class BagSession(InputSession):
                 self._messages(reader, wanted), wanted, strict=True
             ):
                 image = self.checked(_image(message, self.path, self._topic, number), number)
-                yield SourceFrame(image, None, _stamp(message, received), (self.session, number))
+                stamp = _stamp(message, received)
+                ids = (self.session, number)
+                yield SourceFrame(image, None, stamp, ids, self._odometry_at(stamp))
+
+    def _odometry_at(self, stamp: int) -> tuple[float, float, float] | None:
+        """The robot's odometry pose at ``stamp`` (``None`` without odometry, or outside the
+        span it was recorded in)."""
+        if self._odometry is None:
+            return None
+        x, y, theta = (float(v) for v in self._odometry.at([stamp])[0])
+        return None if math.isnan(x) else (x, y, theta)
 
     @contextmanager
     def _opened(self) -> Iterator[Any]:

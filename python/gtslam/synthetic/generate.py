@@ -18,6 +18,7 @@ from gtslam.synthetic.presets import PRESETS, Preset
 from gtslam.synthetic.render import Renderer
 from gtslam.synthetic.surface import Floor
 from gtslam.synthetic.trajectory import plan_sessions
+from gtslam.synthetic.wheels import WheelModel, wheel_odometry
 
 Frames = Iterator[tuple[NDArray[np.uint8], tuple[float, float, float]]]
 
@@ -42,8 +43,9 @@ class Scene:
         lens_camera = preset.rig.camera()
         pinhole = replace(lens_camera, distortion=None)
         self.camera = pinhole if rectified else lens_camera
-        streams = np.random.SeedSequence(seed).spawn(5)
-        floor_seed, path_seed, change_seed, frame_seed, lens_seed = streams
+        streams = np.random.SeedSequence(seed).spawn(6)
+        floor_seed, path_seed, change_seed, frame_seed, lens_seed, wheel_seed = streams
+        self._wheel_seeds = wheel_seed.spawn(len(preset.frames))
         self._floor_seed = floor_seed
         self._frame_seeds = [
             s.spawn(n)
@@ -96,6 +98,15 @@ class Scene:
             self._changed += 1
         return self._floor
 
+    def wheel_odometry(
+        self, session: int, model: WheelModel | None = None
+    ) -> tuple[NDArray[np.float64], list[int]]:
+        """``session``'s wheel odometry poses ``(N, 3)`` and the frames whose step slipped
+        (:func:`~gtslam.synthetic.wheels.wheel_odometry`; its own random stream, so the
+        images are the same with and without it)."""
+        rng = np.random.default_rng(self._wheel_seeds[session])
+        return wheel_odometry(self.paths[session], rng, model or WheelModel())
+
     def frames(self, session: int, bar: tqdm | None = None) -> Frames:
         """Render ``session``'s images one at a time with their poses ``(x, y, theta)``."""
         floor = self.floor(session)
@@ -114,6 +125,7 @@ def generate_dataset(
     progress: bool = True,
     floor: str | None = None,
     rectified: bool = False,
+    wheel_odometry: bool = False,
 ) -> Dataset:
     """Render the synthetic multi-session dataset ``preset`` into directory ``dest``.
 
@@ -142,6 +154,9 @@ def generate_dataset(
         Render a preset with a distorted lens (``"small-distorted"``, ``"small-fisheye"``,
         ``"tiny-distorted"``) through the rectified pinhole camera with the same ``K``, along
         the same paths on the same floor: the set without distortion (see :class:`Scene`).
+    wheel_odometry
+        Also write each session's wheel odometry (``path{K}_odometry.txt``,
+        :meth:`Scene.wheel_odometry`: noise, a 1-2 % scale error, occasional slips).
 
     Returns
     -------
@@ -157,5 +172,7 @@ def generate_dataset(
     with tqdm(
         total=sum(scene.preset.frames), disable=not progress, unit="frame", desc=f"synth {preset}"
     ) as bar:
-        sessions = ((k, scene.frames(k, bar)) for k in range(len(scene.preset.frames)))
-        return Dataset.write(dest, scene.camera, sessions, overwrite=overwrite)
+        count = len(scene.preset.frames)
+        sessions = ((k, scene.frames(k, bar)) for k in range(count))
+        odometry = {k: scene.wheel_odometry(k)[0] for k in range(count)} if wheel_odometry else None
+        return Dataset.write(dest, scene.camera, sessions, overwrite=overwrite, odometry=odometry)
