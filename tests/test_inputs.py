@@ -525,3 +525,23 @@ def test_an_image_that_cannot_be_converted_is_named(tmp_path: Path) -> None:
         bag.write("/camera/image/compressed", 1, broken)
     with pytest.raises(DatasetError, match="message 0: an empty or undecodable image"):
         open_input(path, 0, InputOptions())
+
+
+def test_odometry_topic_and_base_frame_options(
+    recordings: Path, tiny_dataset: Dataset, tmp_path: Path
+) -> None:
+    """--odom-topic must name an odometry topic of the bag; a --base-frame that /tf_static does
+    not chain to the images' frame gives no mounting (the run then asks for one)."""
+    with pytest.raises(ConfigError, match=r"--odom-topic /wheels is not a nav_msgs/Odometry"):
+        open_input(recordings / "s0_ros2", 0, InputOptions(odom_topic="/wheels"))
+    chosen = open_input(recordings / "s0_ros2", 0, InputOptions(odom_topic="/odom"))
+    assert chosen.odometry is not None
+    assert chosen.odometry.topic == "/odom"
+    assert open_input(recordings / "s0.bag", 0, InputOptions()).mounting is not None
+    elsewhere = open_input(recordings / "s0.bag", 0, InputOptions(base_frame="chassis"))
+    assert elsewhere.mounting is None
+    unmounted = tmp_path / "cam.yaml"
+    write_calibration(unmounted, tiny_dataset.camera, "ros")
+    unmounted.write_text(unmounted.read_text().split("mount:")[0])
+    with pytest.raises(DatasetError, match="record /tf_static from the robot frame"):
+        input_camera([elsewhere], read_calibration(unmounted), None)

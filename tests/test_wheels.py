@@ -271,3 +271,16 @@ def test_evaluate_takes_no_wheel_odometry_too() -> None:
         assert options.wheel_odometry is enabled
         assert _config("default", "kld", options).wheel.enabled is enabled
         assert _config("paper", "kld", options).wheel.enabled is False
+
+
+def test_a_map_with_wheel_factors_reopens_as_it_was(wheel_dataset: Dataset, tmp_path: Path) -> None:
+    database = tmp_path / "m.db"
+    args = ["run", str(wheel_dataset.root), "--method", "kld", "--map", str(database)]
+    assert main([*args, "--no-progress", "--out", str(tmp_path / "run")]) == 0
+    assert "wheel" in (tmp_path / "run" / "frames.csv").read_text()
+    final = np.genfromtxt(tmp_path / "run" / "poses_final.csv", delimiter=",", skip_header=1)
+    with Slam.open(database, readonly=True) as slam:
+        reopened = np.vstack([slam.poses()[k] for k in sorted(slam.poses())])
+    # Not to the last bit, unlike a map without wheel factors: measured 7e-8 m apart (iSAM2
+    # computes its estimates at other moments when it replays than when it runs).
+    np.testing.assert_allclose(reopened, final[:, 2:], rtol=0, atol=1e-6)
