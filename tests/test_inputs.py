@@ -545,3 +545,22 @@ def test_odometry_topic_and_base_frame_options(
     unmounted.write_text(unmounted.read_text().split("mount:")[0])
     with pytest.raises(DatasetError, match="record /tf_static from the robot frame"):
         input_camera([elsewhere], read_calibration(unmounted), None)
+
+
+def test_rosbags_is_imported_only_for_a_bag(recordings: Path) -> None:
+    """The ``gtslam[ros]`` extra stays unimported by gtslam, its command line and runs over
+    videos and folders; a bag input imports it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gtslam, gtslam.cli, gtslam.inputs\n"
+        "from gtslam.inputs import InputOptions, open_input\n"
+        f"open_input({str(recordings / 's0.mkv')!r}, 0, InputOptions())\n"
+        f"open_input({str(recordings / 's0_images')!r}, 0, InputOptions())\n"
+        "print('rosbags' in sys.modules)\n"
+        f"open_input({str(recordings / 's0.bag')!r}, 0, InputOptions())\n"
+        "print('rosbags' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    assert out.stdout.split() == ["False", "True"]
