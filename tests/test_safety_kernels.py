@@ -42,9 +42,14 @@ def test_a_batch_run_in_chunks_names_the_bad_polygon_and_keeps_the_order() -> No
 
 _INTERRUPTED = textwrap.dedent(
     """
+    import signal
     import sys
     import numpy as np
     from gtslam import _core, overlap_areas
+
+    # Python's own Ctrl-C handler, even when started from a shell that ignores SIGINT in its
+    # background jobs (a child inherits the ignored disposition, and Python keeps it).
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
     rng = np.random.default_rng(0)
     if sys.argv[1] == "overlap_areas":  # about 4 ms a pair: more than a minute in all
