@@ -210,22 +210,12 @@ def test_a_map_continues_with_later_recordings(
     whole = np.genfromtxt(tmp_path / "all" / "poses_final.csv", delimiter=",", skip_header=1)
     continued = np.genfromtxt(tmp_path / "b" / "poses_final.csv", delimiter=",", skip_header=1)
     np.testing.assert_allclose(continued, whole, rtol=0, atol=1e-9)
-    assert (
-        main(
-            [
-                "run",
-                *videos[:1],
-                *common,
-                "--map",
-                database,
-                "--resume",
-                "--out",
-                str(tmp_path / "c"),
-            ]
-        )
-        == 0
-    )
+    again = ["run", *videos, *common, "--map", database, "--resume"]
+    assert main([*again, "--out", str(tmp_path / "c")]) == 0  # the same command: nothing left
     assert (tmp_path / "c" / "poses_final.csv").read_text() == final
+    subset = ["run", *videos[:1], *common, "--map", database, "--resume"]
+    assert main([*subset, "--out", str(tmp_path / "e")]) == 1  # session 2 would be missed
+    assert not (tmp_path / "e").exists()
     assert main(["run", *videos[:1], *common, "--map", database, "--out", str(tmp_path / "d")]) == 0
     poses = np.genfromtxt(tmp_path / "d" / "poses_final.csv", delimiter=",", names=True)
     assert sorted(set(poses["session"].astype(int).tolist())) == [0, 1, 2, 3]
@@ -272,6 +262,8 @@ def test_timestamps_order_the_images(tiny_dataset: Dataset, tmp_path: Path) -> N
         ("../frame_1.png 1\n", "is not a file name in the folder"),
         ("frame_1.png 1\nframe_2.png 1.0\n", "two images have the same time"),
         ("# nothing\n", "lists no image"),
+        ("frame_1.png -2.5\n", "is not in 0..9223372036 s"),
+        ("frame_1.png 1e999999999\n", "is not in 0..9223372036 s"),
     ],
 )
 def test_malformed_timestamps_are_named(
@@ -564,3 +556,25 @@ def test_rosbags_is_imported_only_for_a_bag(recordings: Path) -> None:
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     assert out.stdout.split() == ["False", "True"]
+
+
+def test_an_interrupted_addition_to_a_map_resumes_with_first_session(
+    recordings: Path, tiny_dataset: Dataset, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """A session cut short (here by --end, as by a crash) is continued with --resume and
+    --first-session; --resume alone, numbering from 0, refuses rather than feeding nothing.
+    Later runs on the map take its camera when no --camera is given."""
+    database = str(tmp_path / "m.db")
+    common = ["--method", "kld", "--map", database, "--no-progress"]
+    first = [str(recordings / "s0.mkv"), "--camera", str(tiny_dataset.root)]
+    assert main(["run", *first, *common, "--out", str(tmp_path / "a")]) == 0
+    second = str(recordings / "s1.mkv")
+    assert main(["run", second, "--end", "5", *common, "--out", str(tmp_path / "b")]) == 0
+    caplog.clear()
+    assert main(["run", second, *common, "--resume", "--out", str(tmp_path / "c")]) == 1
+    assert "does not include the map's last session 1 (5 frames)" in caplog.text
+    assert "--first-session 1" in caplog.text
+    resumed = ["run", second, *common, "--resume", "--first-session", "1"]
+    assert main([*resumed, "--out", str(tmp_path / "d")]) == 0
+    frames = np.genfromtxt(tmp_path / "d" / "frames.csv", delimiter=",", names=True)
+    assert frames["frame"][frames["session"] == 1].tolist() == list(range(12))

@@ -57,7 +57,7 @@ class LoopCloser:
     ) -> None:
         """Verify the best candidates of ``frame`` (of the current session) in score order,
         within the caps of ``config.loop``, recording each in ``state.loops``; candidates of
-        the same graph inside ``loop.window_frames`` only from before the session's last frame
+        the same graph inside ``loop.window_frames`` only up to the session's last frame
         joined by wheel odometry alone (docs/method.md §13), which no visual step links. A
         frame of a floating fragment gathers links: it verifies up to ``checks.attach_loops``
         times as many candidates and does not stop at ``loop.max_loops`` until its fragment
@@ -77,7 +77,8 @@ class LoopCloser:
         for candidate, score in results:
             joined = state.part[candidate] == state.part[frame]
             # Within the window odometry links the frames already, unless only the wheels do.
-            if joined and frame - candidate < settings.window_frames and not candidate < bridge:
+            across = candidate < bridge or candidate == bridge != frame
+            if joined and frame - candidate < settings.window_frames and not across:
                 continue
             if state.part[candidate] < MAP_GRAPH:  # dropped with its session's map
                 continue

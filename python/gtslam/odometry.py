@@ -129,6 +129,7 @@ class Odometry:
         if not session.frames:
             session.verified, session.pending, session.has_step = frame, -1, False
             session.wheel_from_verified = (gtsam.Pose2(), np.zeros((3, 3)))
+            self._calibration = WheelCalibration()  # tyres and loads change between sessions
             if world_from_prior is None and frame > 0:  # (a fresh map per session too)
                 self._start_fragment(state, session, frame)  # the session's first part: 0
                 return Step("first")

@@ -15,8 +15,9 @@ __all__ = ["tum_time", "write_tum"]
 
 def tum_time(nanoseconds: int) -> str:
     """A timestamp [ns] as a TUM file's seconds, exactly (nine decimals)."""
-    seconds, rest = divmod(int(nanoseconds), 1_000_000_000)
-    return f"{seconds}.{rest:09d}"
+    sign, magnitude = ("-" if nanoseconds < 0 else ""), abs(int(nanoseconds))
+    seconds, rest = divmod(magnitude, 1_000_000_000)
+    return f"{sign}{seconds}.{rest:09d}"
 
 
 def write_tum(path: Path, times: Sequence[str], poses: NDArray[np.float64]) -> None:

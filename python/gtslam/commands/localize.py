@@ -64,21 +64,15 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gtslam.commands import echo
-    from gtslam.commands.run import open_sources
+    from gtslam.commands.run import map_camera, open_sources
     from gtslam.errors import MapError
     from gtslam.localizing import localize_sources, write_localized
-    from gtslam.mapstore import MapStore
     from gtslam.outputs import OutputFolder
 
     if not Path(args.map).is_file():
         raise MapError(f"{args.map} is not a map file (make one with gtslam run --map)")
     output = OutputFolder(args.out, "localize", args.overwrite, "--overwrite")
-    store = MapStore.open(args.map, readonly=True)
-    try:
-        map_camera = store.camera
-    finally:
-        store.close()
-    opened = open_sources(args, 0, map_camera)
+    opened = open_sources(args, 0, map_camera(args.map))
     sources = opened.chosen(args.sessions)
     result = localize_sources(args.map, sources, opened.camera, args.track, not args.no_progress)
     with output as folder:

@@ -133,6 +133,13 @@ def add_input_options(parser: argparse.ArgumentParser) -> None:
         "--end", type=positive, metavar="F", help="use the frames before frame F (default: all)"
     )
     group.add_argument(
+        "--first-session",
+        type=non_negative,
+        metavar="K",
+        help="the session number of the first input (default: 0, or after the sessions of an "
+        "existing --map; with --resume, 0: the numbers of the same command again)",
+    )
+    group.add_argument(
         "--image-topic", metavar="TOPIC", help="a bag's image topic (default: its only one)"
     )
     group.add_argument(
@@ -164,6 +171,7 @@ def input_options(args: argparse.Namespace) -> InputOptions:
 def input_flags(args: argparse.Namespace) -> list[str]:
     """The input options of ``args`` that differ from their defaults (a dataset takes none)."""
     defaults: dict[str, object] = {"stride": 1, "start": 0, "end": None, "image_topic": None}
+    defaults |= {"first_session": None}
     defaults |= {"odom_topic": None, "base_frame": "base_link"}
     return [
         "--" + name.replace("_", "-")
@@ -335,6 +343,7 @@ def run(args: argparse.Namespace) -> int:
 
     from gtslam.commands import echo
     from gtslam.driver import resolve_priors
+    from gtslam.errors import ConfigError
     from gtslam.inputs.outputs import write_input_outputs
     from gtslam.outputs import OutputFolder
     from gtslam.runner import run_sources, write_outputs
@@ -355,8 +364,21 @@ def run(args: argparse.Namespace) -> int:
         return 2
     output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
     held = map_sessions(args.map) if args.map is not None and Path(args.map).exists() else None
-    first_input = 0 if held is None or args.resume or not held else max(held) + 1
-    opened = open_sources(args, first_input)
+    first_input = args.first_session
+    if first_input is None:
+        first_input = 0 if held is None or args.resume or not held else max(held) + 1
+    opened = open_sources(args, first_input, None if held is None else map_camera(args.map))
+    if opened.inputs and held and args.resume:
+        numbers = [source.session for source in opened.inputs]
+        last = max(held)
+        if not numbers[0] <= last <= numbers[-1]:
+            raise ConfigError(
+                f"--resume numbers the inputs {numbers[0]}..{numbers[-1]}, which does not "
+                f"include the map's last session {last} ({held[last]} frames); give the "
+                "inputs of the interrupted run in its order, or say which session the first "
+                f"input is with --first-session (e.g. --first-session {last} to continue "
+                f"session {last} with it)"
+            )
     config = config.with_priors(resolve_priors(config.session.priors, opened.available))
     sources = opened.chosen(args.sessions)
     if held is not None:
@@ -395,6 +417,17 @@ def map_sessions(map_path: str) -> dict[int, int]:
     store = MapStore.open(map_path, readonly=True)
     try:
         return store.session_frames()
+    finally:
+        store.close()
+
+
+def map_camera(map_path: str) -> Camera:
+    """The camera of the map file ``map_path``."""
+    from gtslam.mapstore import MapStore
+
+    store = MapStore.open(map_path, readonly=True)
+    try:
+        return store.camera
     finally:
         store.close()
 

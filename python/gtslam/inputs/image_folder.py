@@ -33,6 +33,8 @@ log = logging.getLogger(__name__)
 
 #: The file an image folder may hold to order its images and give their times.
 TIMESTAMPS_FILE = "timestamps.txt"
+#: Times a ``timestamps.txt`` may give [s]: what 64-bit nanoseconds hold.
+MAX_SECONDS = 9_223_372_036
 #: The image files a folder's session is made of.
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg")
 
@@ -115,6 +117,11 @@ def _listed(folder: Path) -> list[tuple[Path, int | None]] | None:
         if not seconds.is_finite():
             raise DatasetError(
                 f"{where}: the time {printable(seconds_text)!r} is not a finite number of seconds"
+            )
+        if not 0 <= seconds < MAX_SECONDS:
+            raise DatasetError(
+                f"{where}: the time {printable(seconds_text)!r} is not in 0..{MAX_SECONDS} s "
+                "(nanoseconds since an epoch, as ROS stamps are)"
             )
         if name in entries:
             raise DatasetError(
