@@ -462,6 +462,11 @@ def test_a_recording_is_localised_on_a_stored_map(
     located = np.genfromtxt(tmp_path / "v" / "localized.csv", delimiter=",", names=True)
     assert np.isnan(located["err_m"]).all()
     assert summary["localized"] == np.isfinite(located["x"]).sum()
+    # A bag's CameraInfo and /tf_static repeat the map's camera up to rounding: accepted.
+    bag = ["localize", str(database), str(recordings / "s2_ros2"), "--no-progress"]
+    assert main([*bag, "--out", str(tmp_path / "b")]) == 0
+    from_bag = np.genfromtxt(tmp_path / "b" / "localized.csv", delimiter=",", names=True)
+    np.testing.assert_array_equal(from_bag["x"], located["x"])
     dataset_args = ["localize", str(database), str(tiny_dataset.root), "--sessions", "2"]
     assert main([*dataset_args, "--no-progress", "--out", str(tmp_path / "d")]) == 0
     reference = np.genfromtxt(tmp_path / "d" / "localized.csv", delimiter=",", names=True)

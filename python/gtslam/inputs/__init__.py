@@ -229,7 +229,8 @@ def input_camera(
     """The camera of a run over ``inputs``: ``calibration`` (``--camera``), else the first
     input's own (a bag's ``CameraInfo``), else ``default`` (a stored map's camera); mounted at
     ``mounting`` (``--mount``), else the calibration's ``mount``, else the first input's (a
-    bag's ``/tf_static``).
+    bag's ``/tf_static``). A camera that agrees with ``default`` up to the rounding of a file
+    or a message (1e-9) is ``default``, so that the map accepts it.
 
     Raises
     ------
@@ -273,6 +274,17 @@ def input_camera(
                 "or column), so record the video from even-sized images or calibrate at the "
                 "video's size; gtslam does not crop or pad silently"
             )
+    camera = _mounted(chosen, inputs, mounting)
+    if default is not None and _agree(camera, default):
+        return default  # the map's, which a file or a bag's CameraInfo repeats up to rounding
+    return camera
+
+
+def _mounted(
+    chosen: Calibration, inputs: Sequence[InputSession], mounting: NDArray[np.float64] | None
+) -> Camera:
+    """The camera of ``chosen`` mounted at ``mounting``, else the calibration's, else the
+    first input's (a bag's ``/tf_static``); :class:`DatasetError` when none is known."""
     T_RC = mounting
     if T_RC is None and chosen.T_RC is None:
         T_RC = next((i.mounting for i in inputs if i.mounting is not None), None)
@@ -289,7 +301,23 @@ def input_camera(
                     else ""
                 )
             )
-    return chosen.camera(first.image_size, T_RC)
+    return chosen.camera(inputs[0].image_size, T_RC)
+
+
+def _agree(a: Camera, b: Camera) -> bool:
+    """Whether two cameras are the same up to the rounding of a file or a message (a
+    nanometre, a nanoradian, 1e-9 of the intrinsics)."""
+    lens = (a.distortion is None) == (b.distortion is None)
+    if a.distortion is not None and b.distortion is not None:
+        lens = a.distortion.model == b.distortion.model and bool(
+            np.allclose(a.distortion.as_array(), b.distortion.as_array(), rtol=0, atol=1e-12)
+        )
+    return (
+        (a.width, a.height) == (b.width, b.height)
+        and lens
+        and bool(np.allclose(a.K, b.K, rtol=1e-9, atol=0))
+        and bool(np.allclose(a.T_RC, b.T_RC, rtol=0, atol=1e-9))
+    )
 
 
 def _even_crop(calibrated: tuple[int, int], decoded: tuple[int, int]) -> bool:
