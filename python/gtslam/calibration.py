@@ -50,6 +50,7 @@ __all__ = [
     "mount_from_optical",
     "mount_from_values",
     "mount_values",
+    "optical_mount",
     "parse_mount",
     "read_calibration",
     "write_calibration",
@@ -188,9 +189,17 @@ def mount_from_optical(T_RO: NDArray[np.float64]) -> NDArray[np.float64]:
     return T_RC
 
 
+def optical_mount(T_RC: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The inverse of :func:`mount_from_optical`: ``T_RO``, the optical frame in the robot
+    frame (4x4), of ``T_RC`` (camera body frame)."""
+    T_RO = np.array(T_RC, dtype=np.float64)
+    T_RO[:3, :3] = T_RO[:3, :3] @ R_CO
+    return T_RO
+
+
 def mount_values(T_RC: NDArray[np.float64]) -> tuple[float, ...]:
     """The inverse of :func:`mount_from_values`: ``(x, y, z, roll, pitch, yaw)`` [m, deg]."""
-    R = T_RC[:3, :3] @ R_CO
+    R = optical_mount(T_RC)[:3, :3]
     pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
     if abs(R[2, 0]) < 1.0 - 1e-12:
         roll = math.atan2(R[2, 1], R[2, 2])

@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from gtslam.commands import echo
-    from gtslam.commands.run import map_camera, open_sources
+    from gtslam.commands.run import open_sources, read_map
     from gtslam.errors import MapError
     from gtslam.localizing import localize_sources, write_localized
     from gtslam.outputs import OutputFolder
@@ -72,7 +72,7 @@ def run(args: argparse.Namespace) -> int:
     if not Path(args.map).is_file():
         raise MapError(f"{args.map} is not a map file (make one with gtslam run --map)")
     output = OutputFolder(args.out, "localize", args.overwrite, "--overwrite")
-    opened = open_sources(args, 0, map_camera(args.map))
+    opened = open_sources(args, 0, read_map(args.map).camera)
     sources = opened.chosen(args.sessions)
     result = localize_sources(args.map, sources, opened.camera, args.track, not args.no_progress)
     with output as folder:

@@ -363,11 +363,12 @@ def run(args: argparse.Namespace) -> int:
         )
         return 2
     output = OutputFolder(args.out, "run", args.overwrite, "--overwrite")
-    held = map_sessions(args.map) if args.map is not None and Path(args.map).exists() else None
+    stored = read_map(args.map) if args.map is not None and Path(args.map).exists() else None
+    held = None if stored is None else stored.sessions
     first_input = args.first_session
     if first_input is None:
         first_input = 0 if held is None or args.resume or not held else max(held) + 1
-    opened = open_sources(args, first_input, None if held is None else map_camera(args.map))
+    opened = open_sources(args, first_input, None if stored is None else stored.camera)
     if opened.inputs and held and args.resume:
         numbers = [source.session for source in opened.inputs]
         last = max(held)
@@ -389,7 +390,8 @@ def run(args: argparse.Namespace) -> int:
                 args.map,
             )
             return 2
-        sources = continuation(args.map, config, opened.available, sources, args.resume)
+        assert stored is not None
+        sources = continuation(stored, config, opened.available, sources, args.resume)
     vocabulary = None if held is not None else _vocabulary(args, opened, config)
     result = run_sources(
         sources,
@@ -410,36 +412,36 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def map_sessions(map_path: str) -> dict[int, int]:
-    """The sessions the map file ``map_path`` holds, with their frame counts."""
+@dataclass(frozen=True, slots=True, eq=False)
+class StoredMap:
+    """What a run needs of an existing map file: its ``path``, the frame count of each
+    session it holds, the configuration that made it and its camera."""
+
+    path: str
+    sessions: dict[int, int]
+    config: Config
+    camera: Camera
+
+
+def read_map(map_path: str) -> StoredMap:
+    """The :class:`StoredMap` of the map file ``map_path`` (opened read only, once)."""
     from gtslam.mapstore import MapStore
 
     store = MapStore.open(map_path, readonly=True)
     try:
-        return store.session_frames()
-    finally:
-        store.close()
-
-
-def map_camera(map_path: str) -> Camera:
-    """The camera of the map file ``map_path``."""
-    from gtslam.mapstore import MapStore
-
-    store = MapStore.open(map_path, readonly=True)
-    try:
-        return store.camera
+        return StoredMap(map_path, store.session_frames(), store.config, store.camera)
     finally:
         store.close()
 
 
 def continuation(
-    map_path: str,
+    stored: StoredMap,
     config: Config,
     available: Sequence[SessionSource],
     chosen: Sequence[SessionSource],
     resume: bool,
 ) -> list[SessionSource]:
-    """The sessions to feed to the existing map ``map_path`` (in order): ``chosen`` (of the
+    """The sessions to feed to the existing map ``stored`` (in order): ``chosen`` (of the
     input's ``available`` sessions), or with ``resume`` those of them the map does not hold
     yet, its unfinished last session first.
 
@@ -450,14 +452,9 @@ def continuation(
         of the sessions; the message says which sessions it holds and how to continue.
     """
     from gtslam.errors import MapError
-    from gtslam.mapstore import MapStore
 
-    store = MapStore.open(map_path, readonly=True)
-    try:
-        held, made_with = store.session_frames(), store.config
-    finally:
-        store.close()
-    differences = made_with.differences(config, "in the map", "here")
+    map_path, held = stored.path, stored.sessions
+    differences = stored.config.differences(config, "in the map", "here")
     if differences:
         raise MapError(
             f"{map_path} was made with other settings than this run's ({differences}); continue it "

@@ -17,7 +17,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.camera import R_CO, Camera
+from gtslam.calibration import optical_mount
+from gtslam.camera import Camera
 from gtslam.dataset import Session
 from gtslam.inputs.image_folder import TIMESTAMPS_FILE
 from gtslam.rotations import matrix_quaternion
@@ -158,8 +159,7 @@ def _write_camera(
         **{name: np.asarray(value, dtype=np.float64) for name, value in matrices.items()},
     )
     bag.write(f"{namespace}/camera_info", stamp, info)
-    T_RO = np.asarray(camera.T_RC, dtype=np.float64).copy()
-    T_RO[:3, :3] = T_RO[:3, :3] @ R_CO
+    T_RO = optical_mount(camera.T_RC)
     w, x, y, z = matrix_quaternion(T_RO[:3, :3])
     transform = bag.message(
         "geometry_msgs/msg/Transform",
