@@ -548,8 +548,14 @@ mod tests {
                 .map_err(|e| TestCaseError::fail(e.to_string()))?;
             let (dt, dtheta) = pose_error(&estimate, &first);
             if n_second < n_first {
-                // Cauchy still weighs the other motion's matches a little.
-                prop_assert!(dt < 1e-3 && dtheta < 1e-3, "{} m, {} rad", dt, dtheta);
+                // Cauchy still pulls a little towards the other motion: each of its matches
+                // a shift away pulls with an influence of about c^2 / shift (c = 5 mm here),
+                // against the first motion's matches at full weight. Twice that pull bounds
+                // the translation, with 0.2 mm for the junk's own pull; over the cloud's
+                // ~10 cm lever arm, the rotation.
+                let c = 0.005;
+                let pull = 2.0 * (n_second as f64 / n_first as f64) * c * c / shift + 2e-4;
+                prop_assert!(dt < pull && dtheta < pull / 0.1, "{} m, {} rad", dt, dtheta);
             }
             let (big, small) = (n_first.max(n_second), n_first.min(n_second));
             // Junk lands within 5 mm of a prediction by chance about once in a thousand.
