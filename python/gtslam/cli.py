@@ -17,7 +17,7 @@ from gtslam import __version__
 from gtslam.errors import GtslamError, printable
 
 #: Subcommand modules, in the order ``gtslam --help`` lists them.
-COMMANDS = ("synth", "fetch", "vocab", "run", "localize", "evaluate", "demo", "bench")
+COMMANDS = ("synth", "fetch", "vocab", "run", "localize", "evaluate", "sweep", "demo", "bench")
 
 log = logging.getLogger("gtslam")
 
@@ -48,7 +48,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     handler = logging.StreamHandler()
     handler.setFormatter(_PrintableFormatter("%(levelname)s: %(message)s"))
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler])
+    # gtslam's own messages from INFO, other libraries' from WARNING (all with --verbose).
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.WARNING, handlers=[handler]
+    )
+    log.setLevel(logging.DEBUG if args.verbose else logging.INFO)
     try:
         code: int = args.run(args)
     except (GtslamError, OSError) as error:

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from gtslam.config import PriorMode
 from gtslam.dataset import Session
 from gtslam.errors import DatasetError, MapError
+from gtslam.lookahead import insert_in_order
 from gtslam.records import FrameInput
 from gtslam.se2 import between
 from gtslam.slam import Slam
@@ -159,6 +160,7 @@ def drive(
     progress: bool = True,
     label: str = "frames",
     where: object = None,
+    lookahead: bool = True,
 ) -> dict[int, NDArray[np.float64]]:
     """Feed ``sources`` to ``slam`` in order and return every session's snapshot.
 
@@ -169,7 +171,8 @@ def drive(
     completely is refused, and its last session, when fed again first, resumes from its first
     unstored frame (after a crash); the returned snapshots then cover every session the map
     holds. Frames are inserted with
-    :meth:`Slam.insert_frames` (the next one observed on a worker thread).
+    :meth:`Slam.insert_frames` (the next one observed on a worker thread), or without
+    ``lookahead`` one after the other on this thread (the same map, on one core).
 
     Raises
     ------
@@ -203,7 +206,12 @@ def drive(
                 FrameInput(frame.image, priors(position, frame), frame.source, wheel)
                 for position, frame, wheel in _with_wheel_steps(source.frames(start), start)
             )
-            for _ in slam.insert_frames(inputs):
+            inserted = (
+                slam.insert_frames(inputs)
+                if lookahead
+                else insert_in_order(slam.observe, slam.insert_frame, inputs)
+            )
+            for _ in inserted:
                 bar.update()
             snapshots[source.session] = slam.poses()[source.session]
     return snapshots

@@ -15,7 +15,7 @@ from gtslam.records import FrameInput, Observation
 if TYPE_CHECKING:
     import gtsam
 
-__all__ = ["insert_with_lookahead"]
+__all__ = ["insert_in_order", "insert_with_lookahead"]
 
 #: Marks the end of the input.
 _END = object()
@@ -49,16 +49,31 @@ def insert_with_lookahead(
             yield _insert(insert, observation, item)
 
 
+def insert_in_order(
+    observe: Observe, insert: Insert, frames: Iterable[FrameInput]
+) -> Iterator[int]:
+    """:func:`insert_with_lookahead` on one thread: each frame observed, then inserted (the
+    same map, on one core)."""
+    for item in frames:
+        image = _checked(item).image
+        yield _insert(insert, observe(image() if callable(image) else image), item)
+
+
+def _checked(item: object) -> FrameInput:
+    if not isinstance(item, FrameInput):
+        raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {type(item).__name__}")
+    return item
+
+
 def _submit(
     worker: ThreadPoolExecutor, observe: Observe, item: object
 ) -> tuple[FrameInput, Future[Observation]] | None:
     """Start observing ``item`` on ``worker`` (``None`` at the end of the input)."""
     if item is _END:
         return None
-    if not isinstance(item, FrameInput):
-        raise TypeError(f"insert_frames needs gtslam.FrameInput items, got {type(item).__name__}")
-    image = item.image
-    return item, worker.submit(lambda: observe(image() if callable(image) else image))
+    checked = _checked(item)
+    image = checked.image
+    return checked, worker.submit(lambda: observe(image() if callable(image) else image))
 
 
 def _insert(insert: Insert, observation: Observation, item: FrameInput) -> int:

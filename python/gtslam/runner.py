@@ -14,7 +14,8 @@ from __future__ import annotations
 import csv
 import logging
 import math
-from collections.abc import Iterable, Iterator, Sequence
+import tempfile
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from os import PathLike
 from pathlib import Path
@@ -41,14 +42,17 @@ from gtslam.slam import Slam
 from gtslam.tum import tum_time, write_tum
 
 __all__ = [
+    "FRAGMENT_STARTS",
     "FRAME_COLUMNS",
     "RunResult",
     "chosen_sessions",
     "dataset_vocabulary",
+    "output_files",
     "run_dataset",
     "run_sources",
     "source_vocabulary",
     "tum_time",
+    "write_files",
     "write_outputs",
     "write_tum",
 ]
@@ -92,6 +96,8 @@ FRAME_COLUMNS = (
     "step_theta",
     "kld",
 )
+#: The odometry outcomes in ``frames.csv`` that start a fragment.
+FRAGMENT_STARTS = ("first", "boundary-skipped", "fragment")
 TIME_COLUMNS = (
     "session",
     "frame",
@@ -122,6 +128,11 @@ class RunResult:
     #: ``(session, frame index)`` (empty for a dataset in the authors' layout).
     timestamps: dict[tuple[int, int], int] = field(default_factory=dict)
 
+    def fragments(self) -> int:
+        """How many fragments the run started (pieces of trajectory that odometry does not
+        join: each session's first part and every part started since)."""
+        return sum(r.odometry in FRAGMENT_STARTS for r in self.frames)
+
     def located(self) -> list[bool]:
         """Whether each frame (by global id) is on the final map."""
         rows: dict[int, int] = {}
@@ -141,6 +152,7 @@ def run_dataset(
     sessions: Sequence[int] | None = None,
     map_path: str | PathLike[str] | None = None,
     commit_every: int = 1,
+    lookahead: bool = True,
 ) -> RunResult:
     """Run ``config``'s method over the sessions of ``dataset`` in order (progress bar):
     :func:`run_sources` over the sessions numbered ``sessions`` (default: all, in the dataset's
@@ -162,6 +174,7 @@ def run_dataset(
         progress,
         map_path,
         commit_every,
+        lookahead,
     )
 
 
@@ -173,6 +186,7 @@ def run_sources(
     progress: bool = True,
     map_path: str | PathLike[str] | None = None,
     commit_every: int = 1,
+    lookahead: bool = True,
 ) -> RunResult:
     """Run ``config``'s method over ``sources`` (sessions: a dataset's, videos, image folders,
     bags) in order, seen through ``camera`` (progress bar).
@@ -182,10 +196,10 @@ def run_sources(
     sessions already complete in the map are refused, and the map's last session, when chosen
     again (first), resumes from its first unstored frame (after a crash). The result then
     covers every session the map holds. ``commit_every`` frames are written to the map per
-    transaction (see :meth:`Slam.create`). Each next image is loaded and its ORB features
-    extracted on a worker thread while the current one is inserted
-    (:meth:`Slam.insert_frames`). The frames' timestamps, where the sources have them, are
-    kept in :attr:`RunResult.timestamps`.
+    transaction (see :meth:`Slam.create`). With ``lookahead`` each next image is loaded and
+    its ORB features extracted on a worker thread while the current one is inserted
+    (:meth:`Slam.insert_frames`); without, all on this thread. The frames' timestamps, where
+    the sources have them, are kept in :attr:`RunResult.timestamps`.
 
     Raises
     ------
@@ -209,6 +223,7 @@ def run_sources(
             progress=progress,
             label=config.method,
             where=map_path,
+            lookahead=lookahead,
         )
         frames = slam.frames()
         frame_index = [r.source or (r.session, r.index) for r in frames]
@@ -336,6 +351,23 @@ def _pose_rows(
     for session, array in poses.items():
         for index, (x, y, theta) in zip(indices.get(session, []), array, strict=True):
             yield (session, index, repr(float(x)), repr(float(y)), repr(float(theta)))
+
+
+def output_files(result: RunResult) -> dict[str, bytes]:
+    """The files :func:`write_outputs` writes, by name (to send from a worker process or
+    another machine; :func:`write_files` writes them)."""
+    with tempfile.TemporaryDirectory(prefix="gtslam-run-") as folder:
+        write_outputs(Path(folder), result)
+        return {path.name: path.read_bytes() for path in sorted(Path(folder).iterdir())}
+
+
+def write_files(out: Path, files: Mapping[str, bytes]) -> None:
+    """Write ``files`` (:func:`output_files`) into directory ``out`` (created if missing)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name, data in files.items():
+        if Path(name).name != name or name in ("", ".", ".."):
+            raise ValueError(f"not a file name: {name!r}")
+        (out / name).write_bytes(data)
 
 
 def write_outputs(out: Path, result: RunResult) -> None:

@@ -1,9 +1,9 @@
 """``gtslam evaluate DATASET --out REPORT``: the paper's evaluation (docs/method.md §7), at once.
 
-Runs the chosen methods (in ``--jobs`` worker processes), then writes ``metrics.json`` and the
-Table I-shaped ``table.md``, trajectory maps, labelled loop candidates with confusion matrices,
-KLD wear maps, the serial timing profile for both back ends, and ``report.md`` tying them
-together.
+Runs the chosen methods (in ``--jobs`` worker processes, or as Ray tasks with ``--executor``),
+then writes ``metrics.json`` and the Table I-shaped ``table.md``, trajectory maps, labelled
+loop candidates with confusion matrices, KLD wear maps, the serial timing profile for both
+back ends, and ``report.md`` tying them together.
 """
 
 from __future__ import annotations
@@ -44,6 +44,29 @@ def method_list(text: str) -> tuple[str, ...]:
     return methods
 
 
+def executor_name(text: str) -> str:
+    """An executor's name: ``local``, ``ray`` or ``ray=HOST:PORT`` (argparse type)."""
+    from gtslam.executors import parse_executor
+
+    try:
+        parse_executor(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def add_executor_option(parser: argparse.ArgumentParser, workers: str) -> None:
+    """``--executor``, as ``evaluate`` and ``sweep`` take it."""
+    parser.add_argument(
+        "--executor",
+        type=executor_name,
+        default="local",
+        metavar="E",
+        help=f"where the runs execute: local ({workers}; default), ray (a Ray instance started "
+        "on this machine) or ray=HOST:PORT (an existing Ray cluster); ray needs gtslam[cluster]",
+    )
+
+
 def positive_float(text: str) -> float:
     """A positive finite number (argparse type)."""
     try:
@@ -60,6 +83,7 @@ def add_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--jobs", type=positive, default=1, help="worker processes for the runs (default: 1)"
     )
+    add_executor_option(parser, "--jobs worker processes")
     parser.add_argument(
         "--timing-repeats",
         type=positive,
@@ -126,6 +150,7 @@ def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> Evaluati
         methods=methods,
         profiles=PROFILE_CHOICES if profile == "both" else (profile,),
         jobs=args.jobs,
+        executor=args.executor,
         timing_repeats=args.timing_repeats,
         timing_methods=args.timing_methods,
         wear_cell_m=args.wear_cell,

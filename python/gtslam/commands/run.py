@@ -497,9 +497,7 @@ def summary(result: RunResult, seconds: float) -> str:
     sessions = len({record.session for record in frames})
     located = sum(result.located())
     fallbacks = sum(record.odometry == "fallback" for record in frames)
-    fragments = sum(
-        record.odometry in ("first", "boundary-skipped", "fragment") for record in frames
-    )
+    fragments = result.fragments()
     accepted = sum(loop.accepted for loop in result.loops)
     line = (
         f"{len(frames)} frames in {sessions} sessions, {located} on the map, {fallbacks} "

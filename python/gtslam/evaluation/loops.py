@@ -26,9 +26,11 @@ from gtslam.runner import LOOP_COLUMNS, write_csv
 from gtslam.se2 import between, transform_points
 
 __all__ = [
+    "FALSE_LOOP_ERROR",
     "LABEL_COLUMNS",
     "authors_confusion",
     "confusion_matrix",
+    "false_loops",
     "kept_and_removed_errors",
     "label_loops",
     "session_matrix",
@@ -37,6 +39,8 @@ __all__ = [
 
 #: Columns :func:`label_loops` adds to a run's ``loops.csv``.
 LABEL_COLUMNS = ("true_overlap_m2", "true_loop", "err_m", "err_deg")
+#: A loop estimate further than this from the truth is false (position [m], heading [deg]).
+FALSE_LOOP_ERROR = (0.05, 2.0)
 
 Poses = Mapping[int, NDArray[np.float64]]
 
@@ -71,6 +75,16 @@ def label_loops(loops: Columns, truth: Poses, camera: Camera) -> Columns:
         "err_m": err_m,
         "err_deg": err_deg,
     }
+
+
+def false_loops(labelled: Columns) -> NDArray[np.bool_]:
+    """Which labelled candidates would be false loop closures: footprints that never
+    overlapped, or an estimate more than :data:`FALSE_LOOP_ERROR` off (candidates without an
+    estimate are judged by overlap alone)."""
+    max_m, max_deg = FALSE_LOOP_ERROR
+    with np.errstate(invalid="ignore"):
+        off = (labelled["err_m"] > max_m) | (labelled["err_deg"] > max_deg)
+    return np.asarray((labelled["true_loop"] == 0) | off)
 
 
 def write_labelled_loops(path: Path, labelled: Columns) -> None:

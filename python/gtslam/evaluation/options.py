@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from gtslam.config import PRIOR_MODES, PROFILES
+from gtslam.executors import parse_executor
 from gtslam.methods import METHODS
 
 __all__ = ["EvaluationOptions"]
@@ -12,7 +13,9 @@ __all__ = ["EvaluationOptions"]
 
 @dataclass(frozen=True, slots=True)
 class EvaluationOptions:
-    """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, ``jobs`` worker processes,
+    """What ``gtslam evaluate`` runs: ``methods`` in ``profiles``, on ``executor``
+    (:func:`gtslam.executors.parse_executor`: ``local`` with ``jobs`` worker processes, ``ray``
+    or ``ray=ADDRESS``),
     the timing profile of ``timing_methods`` (``None``: every evaluated method; empty: none)
     with ``timing_repeats`` instances per data point, the wear-map cell size [m], the
     runs' ``priors`` (:data:`gtslam.config.PriorMode`) and whether they use the dataset's
@@ -21,6 +24,7 @@ class EvaluationOptions:
     methods: tuple[str, ...] = field(default_factory=lambda: tuple(METHODS))
     profiles: tuple[str, ...] = ("default",)
     jobs: int = 1
+    executor: str = "local"
     timing_repeats: int = 1
     timing_methods: tuple[str, ...] | None = None
     wear_cell_m: float = 0.25
@@ -41,3 +45,9 @@ class EvaluationOptions:
         for name, value in (("jobs", self.jobs), ("timing_repeats", self.timing_repeats)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive integer, got {value!r}")
+        parse_executor(self.executor, self.jobs)
+
+    @property
+    def serial(self) -> bool:
+        """Whether the runs execute one after the other in this process."""
+        return self.executor == "local" and self.jobs == 1

@@ -23,6 +23,7 @@ from gtslam.evaluation.rundata import RunData, ground_truth
 from gtslam.evaluation.runs import prepare_vocabularies, run_all
 from gtslam.evaluation.steps import step_rows
 from gtslam.evaluation.timing import TIMING_COLUMNS, time_per_frame
+from gtslam.executors import parse_executor
 from gtslam.methods import METHODS
 from gtslam.outputs import OutputFolder
 from gtslam.place import Vocabulary
@@ -77,7 +78,8 @@ def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_out
         for method in options.methods
     }
     vocabularies = prepare_vocabularies(dataset, configs, out, options.progress)
-    run_all(dataset, configs, vocabularies, out, options.jobs, options.progress, allow_outside)
+    executor = parse_executor(options.executor, options.jobs)
+    run_all(dataset, configs, vocabularies, out, executor, options.progress, allow_outside)
     runs = [RunData.read(out / name) for name in configs]
     truth = ground_truth(dataset)
 
@@ -132,7 +134,7 @@ def _timing(
         path = vocabularies[run.name]
         vocabulary = None if path is None else Vocabulary.load(path)
         for backend in BACKENDS:
-            reuse = options.jobs == 1 and options.timing_repeats == 1
+            reuse = options.serial and options.timing_repeats == 1
             if reuse and backend == run.config.backend.solver:
                 seconds = np.asarray(run.times["total_s"], dtype=np.float64)
             else:

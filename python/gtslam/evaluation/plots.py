@@ -24,6 +24,8 @@ __all__ = [
     "error_boxplot",
     "ground_truth_overview",
     "kld_heatmaps",
+    "new_figure",
+    "save_figure",
     "session_matrix_figure",
     "timing_figure",
     "trajectory_maps",
@@ -35,7 +37,10 @@ PANEL_IN = 4.0
 Poses = Mapping[int, NDArray[np.float64]]
 
 
-def _figure(panels: int, rows: int = 1, height_in: float = PANEL_IN) -> tuple[Figure, list[Axes]]:
+def new_figure(
+    panels: int, rows: int = 1, height_in: float = PANEL_IN
+) -> tuple[Figure, list[Axes]]:
+    """A figure of ``panels`` axes in ``rows`` rows (constrained layout, no pyplot)."""
     from matplotlib.figure import Figure
 
     columns = -(-panels // rows)
@@ -46,7 +51,8 @@ def _figure(panels: int, rows: int = 1, height_in: float = PANEL_IN) -> tuple[Fi
     return figure, axes[:panels]
 
 
-def _save(figure: Figure, path: Path) -> None:
+def save_figure(figure: Figure, path: Path) -> None:
+    """Save ``figure`` as the PNG ``path`` (its folder created)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(path, dpi=DPI)
 
@@ -71,19 +77,19 @@ def _map_axes(axes: Axes, limits: tuple[float, ...], title: str) -> None:
 
 def ground_truth_overview(truth: Poses, path: Path) -> None:
     """All sessions' ground-truth paths on one map."""
-    figure, (axes,) = _figure(1, height_in=PANEL_IN)
+    figure, (axes,) = new_figure(1, height_in=PANEL_IN)
     figure.set_size_inches(6, 5)
     for session, poses in truth.items():
         axes.plot(poses[:, 0], poses[:, 1], ".-", markersize=3, label=f"session {session}")
     _map_axes(axes, _limits(list(truth.values())), "Ground truth of all sessions")
     axes.legend(loc="best", fontsize="small")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def trajectory_maps(title: str, estimates: Poses, truth: Poses, path: Path) -> None:
     """One panel per session: the estimate against the ground truth, shared limits."""
     sessions = sorted(truth)
-    figure, panels = _figure(len(sessions))
+    figure, panels = new_figure(len(sessions))
     limits = _limits([*truth.values(), *estimates.values()])
     for axes, session in zip(panels, sessions, strict=True):
         gt, est = truth[session], estimates[session]
@@ -91,7 +97,7 @@ def trajectory_maps(title: str, estimates: Poses, truth: Poses, path: Path) -> N
         axes.plot(est[:, 0], est[:, 1], ".-", markersize=3, color="tab:red", label="estimate")
         _map_axes(axes, limits, f"{title}: session {session}")
     panels[0].legend(loc="best", fontsize="small")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def _count_matrix(
@@ -117,7 +123,7 @@ def _count_matrix(
 
 def confusion_figure(matrices: Mapping[str, NDArray[np.int64]], title: str, path: Path) -> None:
     """One 2x2 confusion matrix per panel (rows truth, columns decision), titled by key."""
-    figure, panels = _figure(len(matrices), rows=1 + (len(matrices) - 1) // 4)
+    figure, panels = new_figure(len(matrices), rows=1 + (len(matrices) - 1) // 4)
     for axes, (name, matrix) in zip(panels, matrices.items(), strict=True):
         _count_matrix(
             figure,
@@ -128,14 +134,14 @@ def confusion_figure(matrices: Mapping[str, NDArray[np.int64]], title: str, path
             name,
         )
     figure.suptitle(title)
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def session_matrix_figure(
     matrix: NDArray[np.int64], sessions: Sequence[int], title: str, path: Path
 ) -> None:
     """Accepted loops per (current, candidate) session pair; intra-session on the diagonal."""
-    figure, (axes,) = _figure(1)
+    figure, (axes,) = new_figure(1)
     names = [str(s) for s in sessions]
     _count_matrix(
         figure,
@@ -146,14 +152,14 @@ def session_matrix_figure(
         title,
     )
     figure.axes[-1].set_ylabel("accepted loops")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def error_boxplot(
     kept: NDArray[np.float64], removed: NDArray[np.float64], title: str, path: Path
 ) -> None:
     """Position error of true loops kept and removed by the KLD scaling (no fliers)."""
-    figure, (axes,) = _figure(1)
+    figure, (axes,) = new_figure(1)
     groups = [("kept by KLD", kept), ("removed by KLD", removed)]
     present = [(name, values) for name, values in groups if len(values)]
     if present:
@@ -167,7 +173,7 @@ def error_boxplot(
         axes.set_xticks([])
     axes.set_ylabel("position error [m]")
     axes.set_title(title)
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def kld_heatmaps(
@@ -177,7 +183,7 @@ def kld_heatmaps(
 
     ``floor`` are point sets that fix the shared map limits (e.g. the ground truth)."""
     sessions = sorted(centres)
-    figure, panels = _figure(len(sessions))
+    figure, panels = new_figure(len(sessions))
     finite = np.concatenate([np.ravel(scores[s]) for s in sessions])
     finite = finite[np.isfinite(finite)]
     vmax = float(finite.max()) if finite.size and finite.max() > 0 else 1.0
@@ -192,19 +198,19 @@ def kld_heatmaps(
         _map_axes(axes, limits, f"session {session}")
     figure.colorbar(images[0], ax=panels, shrink=0.8, label="KLD against session 0 [nats]")
     figure.suptitle(title)
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def wear_map(grid: WearGrid, title: str, path: Path) -> None:
     """The gridded floor wear map: mean KLD per cell (blank where no frame was seen)."""
-    figure, (axes,) = _figure(1)
+    figure, (axes,) = new_figure(1)
     figure.set_size_inches(6.5, 5)
     x, y = grid.edges()
     mesh = axes.pcolormesh(x, y, np.ma.masked_invalid(grid.mean_kld), cmap="magma_r", vmin=0)
     limits = (float(x[0]), float(x[-1]), float(y[0]), float(y[-1]))
     _map_axes(axes, limits, title)
     figure.colorbar(mesh, ax=axes, shrink=0.8, label="mean KLD per cell [nats]")
-    _save(figure, path)
+    save_figure(figure, path)
 
 
 def timing_figure(
@@ -213,7 +219,7 @@ def timing_figure(
     """One panel per back end: milliseconds per frame against frames in the map, a line per
     result (``curves[backend][label]`` = seconds per frame in feeding order)."""
     backends = list(curves)
-    figure, panels = _figure(len(backends))
+    figure, panels = new_figure(len(backends))
     figure.set_size_inches(6 * len(backends), 4.5)
     for axes, backend in zip(panels, backends, strict=True):
         for name, seconds in curves[backend].items():
@@ -225,4 +231,4 @@ def timing_figure(
         axes.grid(True, alpha=0.3)
         axes.legend(loc="upper left", fontsize="small")
     figure.suptitle(title)
-    _save(figure, path)
+    save_figure(figure, path)

@@ -1,18 +1,17 @@
-"""Running the evaluated methods: one :func:`gtslam.runner.run_dataset` per configuration, in
-worker processes when asked, each writing its directory as ``gtslam run`` does."""
+"""Running the evaluated methods: one :func:`gtslam.runner.run_dataset` per configuration, on
+an executor (:mod:`gtslam.executors`), each written to its directory as ``gtslam run`` does."""
 
 from __future__ import annotations
 
-import multiprocessing
 import tomllib
 from collections.abc import Mapping
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from gtslam.config import Config
 from gtslam.dataset import Dataset
+from gtslam.executors import Executor, LocalExecutor
 from gtslam.place import Vocabulary
-from gtslam.runner import dataset_vocabulary, run_dataset, write_outputs
+from gtslam.runner import dataset_vocabulary, output_files, run_dataset, write_files
 
 __all__ = ["prepare_vocabularies", "run_all", "run_one"]
 
@@ -43,15 +42,15 @@ def prepare_vocabularies(
 
 
 def run_one(
-    root: str, config_toml: str, vocabulary: str | None, out: str, allow_outside: bool = False
-) -> None:
-    """Run one configuration over the dataset in ``root`` and write its files to ``out``
-    (a top-level function, so worker processes can run it)."""
+    root: str, config_toml: str, vocabulary: bytes | None, allow_outside: bool = False
+) -> dict[str, bytes]:
+    """Run one configuration over the dataset in ``root`` and return its files
+    (:func:`gtslam.runner.output_files`; a top-level function, so worker processes and Ray
+    tasks can run it: the configuration and vocabulary travel with the task)."""
     dataset = Dataset.open(root, allow_outside=allow_outside)
     config = Config.from_dict(tomllib.loads(config_toml))
-    loaded = None if vocabulary is None else Vocabulary.load(vocabulary)
-    result = run_dataset(dataset, config, loaded, progress=False)
-    write_outputs(Path(out), result)
+    loaded = None if vocabulary is None else Vocabulary.from_bytes(vocabulary)
+    return output_files(run_dataset(dataset, config, loaded, progress=False))
 
 
 def run_all(
@@ -59,36 +58,31 @@ def run_all(
     configs: Mapping[str, Config],
     vocabularies: Mapping[str, Path | None],
     out: Path,
-    jobs: int = 1,
+    executor: Executor | None = None,
     progress: bool = True,
     allow_outside: bool = False,
 ) -> None:
-    """Run every configuration into ``out/<name>``: in this process for ``jobs == 1``, else
-    in ``jobs`` worker processes (spawned, so no OpenCV or GTSAM state is forked), which reopen
-    the dataset (``allow_outside`` as :meth:`Dataset.open`)."""
+    """Run every configuration into ``out/<name>`` on ``executor`` (default: in this process,
+    in order); workers reopen the dataset (``allow_outside`` as :meth:`Dataset.open`), whose
+    path every worker must see."""
     from tqdm import tqdm
 
     tasks = {
         name: (
             str(dataset.root),
             config.to_toml(),
-            None if vocabularies[name] is None else str(vocabularies[name]),
-            str(out / name),
+            _read(vocabularies[name]),
             allow_outside,
         )
         for name, config in configs.items()
     }
+    executor = executor or LocalExecutor()
     with tqdm(total=len(tasks), desc="runs", unit="run", disable=not progress) as bar:
-        if jobs == 1:
-            for name, task in tasks.items():
-                bar.set_postfix_str(name)
-                run_one(*task)
-                bar.update()
-            return
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=context) as pool:
-            futures = {pool.submit(run_one, *task): name for name, task in tasks.items()}
-            for future in as_completed(futures):
-                future.result()
-                bar.set_postfix_str(futures[future])
-                bar.update()
+        for name, files in executor.run(run_one, tasks):
+            write_files(out / name, files)
+            bar.set_postfix_str(name)
+            bar.update()
+
+
+def _read(path: Path | None) -> bytes | None:
+    return None if path is None else path.read_bytes()
