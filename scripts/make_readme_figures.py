@@ -1,10 +1,14 @@
 """Regenerate the README's evaluation results in ``docs/``: the accuracy table and two figures
-from ``gtslam evaluate`` on the small synthetic preset (seed 0, every method, default profile).
+from ``gtslam evaluate`` on the small synthetic preset (seed 0, every method, default profile),
+and the example sweeps' figures (``gtslam sweep examples/sweeps/*.toml``).
 
 Writes ``docs/evaluation_table.md``, ``docs/kld_trajectories.png`` (KLD's end-of-session
-estimates against ground truth) and ``docs/loop_confusion.png`` (every method's loop decisions
-against ground truth). Run ``python scripts/make_readme_figures.py`` (a few minutes); pass
-``--report DIR`` to reuse a finished report, e.g. ``gtslam demo``'s ``gtslam-demo/report``.
+estimates against ground truth), ``docs/loop_confusion.png`` (every method's loop decisions
+against ground truth), ``docs/sweep_false_loops.png`` (false loops and RMSE per seed) and
+``docs/sweep_kld_threshold.png`` (against KLD's gate, checks on and off). Run
+``python scripts/make_readme_figures.py`` (about 15 minutes); pass ``--report DIR`` to reuse a
+finished report, e.g. ``gtslam demo``'s ``gtslam-demo/report``, and ``--sweeps DIR`` to keep
+(or continue) the example sweeps' folders there.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from pathlib import Path
 
 from gtslam.evaluation import paths
 from gtslam.evaluation.pipeline import EvaluationOptions, evaluate
+from gtslam.sweep import sweep
 from gtslam.synthetic import generate_dataset
 
 #: Largest file size for a figure kept in the repository [bytes].
@@ -26,6 +31,8 @@ COPIES = {
     "kld_trajectories.png": paths.maps_png("kld"),
     "loop_confusion.png": paths.CONFUSION_PNG,
 }
+#: The example sweeps (examples/sweeps/<name>.toml) and the figure of each the README shows.
+SWEEPS = {"false_loops": "seed.png", "kld_threshold": "loop.max_log10_lambda.png"}
 
 
 def main() -> None:
@@ -34,6 +41,9 @@ def main() -> None:
     parser.add_argument("--docs", type=Path, default=root / "docs", help="output directory")
     parser.add_argument("--report", type=Path, help="reuse this finished report directory")
     parser.add_argument("--jobs", type=int, default=2, help="worker processes (default: 2)")
+    parser.add_argument(
+        "--sweeps", type=Path, help="folder of the example sweeps' folders (continued there)"
+    )
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as scratch:
@@ -49,6 +59,12 @@ def main() -> None:
                 raise SystemExit(f"{report / source} is {size} bytes (> {MAX_BYTES})")
             shutil.copyfile(report / source, args.docs / name)
             print(f"{args.docs / name} ({size // 1000} KB)")
+        for name, figure in SWEEPS.items():
+            folder = (args.sweeps or Path(scratch)) / name
+            study = sweep(root / "examples" / "sweeps" / f"{name}.toml", folder)
+            target = args.docs / f"sweep_{name}.png"
+            shutil.copyfile(study.out / "figures" / figure, target)
+            print(f"{target} ({len(study.failed)} failed runs)")
 
 
 if __name__ == "__main__":
