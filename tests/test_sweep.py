@@ -19,7 +19,7 @@ import pytest
 from gtslam import Config, Dataset
 from gtslam.cli import main
 from gtslam.errors import ConfigError, OutputError
-from gtslam.executors import LocalExecutor, RayExecutor, parse_executor
+from gtslam.executors import LocalExecutor, RayExecutor, WorkerLostError, parse_executor
 from gtslam.sweep import read_spec, sweep
 from gtslam.sweep.results import ResultsTable
 
@@ -134,6 +134,19 @@ def test_the_example_sweeps_are_valid_specs() -> None:
     assert threshold.swept() == ["seed", "loop.max_log10_lambda", "checks.enabled"]
 
 
+#: 11^5 = 161 051 runs: beyond the cap without a sample.
+HUGE_GRID = 'presets = ["tiny"]\n[set]\n' + "".join(
+    f"{key} = {list(range(2, 13))}\n"
+    for key in (
+        "loop.window_frames",
+        "loop.min_matches",
+        "session.live_frames",
+        "backend.heal_after",
+        "backend.isam2_relinearize_skip",
+    )
+)
+
+
 @pytest.mark.parametrize(
     ("text", "message"),
     [
@@ -146,7 +159,7 @@ def test_the_example_sweeps_are_valid_specs() -> None:
         ('datasets = ["nowhere"]\nseeds = [1]\n', "seeds render synthetic presets"),
         ('presets = ["tiny"]\n[set]\nloop.max_log10_lambda = ["low"]\n', "loop.max_log10_lambda"),
         ('presets = ["tiny"]\n[set]\nloop.window_frames = [2.5]\n', "loop.window_frames"),
-        ('presets = ["tiny"]\nseeds = [0, "one"]\n', "seeds must be non-negative integers"),
+        ('presets = ["tiny"]\nseeds = [0, "one"]\n', "seeds must be integers from 0 to 2^63 - 1"),
         ('presets = ["huge"]\n', "unknown presets huge"),
         ('presets = ["tiny"]\nmethods = ["kdl"]\n', "unknown methods kdl"),
         ('presets = ["tiny"]\nprofiles = ["fast"]\n', "unknown profiles fast"),
@@ -159,6 +172,11 @@ def test_the_example_sweeps_are_valid_specs() -> None:
         ('presets = ["tiny"]\ncpus_per_run = 0\n', "cpus_per_run"),
         ('presets = ["tiny"]\nvocabulary = "missing.bow"\n', "missing.bow"),
         ('presets = ["tiny"\n', "invalid TOML"),
+        ('presets = ["tiny"]\n[set]\nloop.max_log10_lambda = [-3.0, -3.0]\n', "repeats a value"),
+        ('presets = ["tiny"]\nseeds = [99999999999999999999]\n', "2^63 - 1"),
+        ('presets = ["tiny"]\n[set]\nloop.window_frames = [1, 99999999999999999999]\n', "64 bits"),
+        ('presets = ["tiny"]\n[sample]\nseed = 3\n', "sample.size is missing"),
+        (HUGE_GRID, "more than 100000; take a [sample]"),
     ],
 )
 def test_a_bad_spec_is_refused_before_any_run(tmp_path: Path, text: str, message: str) -> None:
@@ -167,6 +185,26 @@ def test_a_bad_spec_is_refused_before_any_run(tmp_path: Path, text: str, message
         sweep(path, tmp_path / "out", LocalExecutor(1), progress=False)
     assert message in str(caught.value)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_dataset_named_twice_is_refused(tmp_path: Path, tiny_dataset: Dataset) -> None:
+    link = tmp_path / "data"
+    link.symlink_to(tiny_dataset.root, target_is_directory=True)
+    with pytest.raises(ConfigError, match="one folder twice"):
+        read_spec(_spec(tmp_path, 'datasets = ["data", "./data"]\n'))
+
+
+def test_a_sample_of_a_huge_grid_is_drawn_without_listing_it(tmp_path: Path) -> None:
+    keys = ("window_frames", "min_matches")
+    text = 'presets = ["tiny"]\n[sample]\nsize = 4\n[set]\n'
+    text += "".join(f"loop.{k} = {list(range(2, 1002))}\n" for k in keys)
+    text += f"backend.heal_after = {list(range(1, 101))}\n"
+    spec = read_spec(_spec(tmp_path, text))
+    assert spec.size() == 1000 * 1000 * 100
+    runs = spec.runs()
+    assert len(runs) == 4
+    assert len({r.name for r in runs}) == 4
+    assert all(2 <= dict(r.overrides)["loop.window_frames"] < 1002 for r in runs)
 
 
 def test_the_command_line_refuses_a_bad_spec_with_a_message(
@@ -190,6 +228,28 @@ def test_executor_names() -> None:
             parse_executor(bad)
     with pytest.raises(ValueError, match="workers"):
         LocalExecutor(0)
+
+
+def _dies_on_b(name: str) -> str:
+    """A task whose worker process dies (as in a crash) for ``b``."""
+    if name == "b":
+        os._exit(3)
+    return name.upper()
+
+
+def test_a_worker_that_dies_fails_its_own_task_only() -> None:
+    tasks = {name: (name,) for name in "abcde"}
+    results = dict(LocalExecutor(2, isolated=True).run(_dies_on_b, tasks, failures=True))
+    assert set(results) == set(tasks)
+    assert isinstance(results["b"], WorkerLostError)
+    assert {k: v for k, v in results.items() if k != "b"} == {
+        "a": "A",
+        "c": "C",
+        "d": "D",
+        "e": "E",
+    }
+    with pytest.raises(WorkerLostError, match="running b"):
+        list(LocalExecutor(2, isolated=True).run(_dies_on_b, tasks))
 
 
 def test_ray_missing_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -317,6 +377,41 @@ def test_a_sweep_of_another_spec_is_not_mixed_in(tiny_sweep: Path, tmp_path: Pat
     assert (tmp_path / "mine" / "notes.txt").read_text(encoding="utf-8") == "keep"
 
 
+def test_booleans_and_mixed_values_in_the_table_parquet_and_figures(tmp_path: Path) -> None:
+    import pyarrow.parquet as pq
+
+    text = (
+        'presets = ["tiny"]\nmethods = ["odometry"]\n[set]\nchecks.enabled = [true, false]\n'
+        'loop.max_candidates = ["none", 5]\n'
+    )
+    summary = sweep(_spec(tmp_path, text), tmp_path / "out", LocalExecutor(2), progress=False)
+    assert summary.runs == 4
+    assert not summary.failed
+    table = pq.read_table(summary.out / "results.parquet")
+    assert sorted(table.column("checks.enabled").to_pylist()) == [False, False, True, True]
+    assert str(table.schema.field("checks.enabled").type) == "bool"
+    assert sorted(table.column("loop.max_candidates").to_pylist()) == ["5", "5", "none", "none"]
+    assert {p.name for p in summary.figures} == {"checks.enabled.png", "loop.max_candidates.png"}
+
+
+def test_a_sweep_running_into_a_folder_refuses_a_second(tmp_path: Path) -> None:
+    import fcntl
+
+    spec, out = _spec(tmp_path, 'presets = ["tiny"]\nmethods = ["odometry"]\n'), tmp_path / "out"
+    out.mkdir()
+    with (out / ".lock").open("a") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with pytest.raises(OutputError, match="another sweep is running"):
+            sweep(spec, out, LocalExecutor(1), progress=False)
+
+
+def test_jobs_with_ray_is_refused(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    spec = _spec(tmp_path, 'presets = ["tiny"]\n')
+    command = ["sweep", str(spec), "--out", str(tmp_path / "out"), "--executor", "ray"]
+    assert main([*command, "--jobs", "2", "--no-progress"]) == 1
+    assert "--jobs sets the local worker processes" in caplog.text
+
+
 # --- resuming -----------------------------------------------------------------------------------
 
 
@@ -397,6 +492,18 @@ def test_ray_gives_the_local_table(ray_cluster: str, tiny_sweep: Path, tmp_path:
     assert _table(out) == _table(tiny_sweep)
     local_times = {r["run"]: r["total_s"] for r in _table(tiny_sweep, timing=True)}
     assert set(local_times) == {r["run"] for r in _table(out, timing=True)}
+
+
+def test_runs_no_node_can_hold_are_refused(ray_cluster: str, tmp_path: Path) -> None:
+    spec = _spec(tmp_path, 'presets = ["tiny"]\nmethods = ["odometry"]\ncpus_per_run = 64\n')
+    command = _gtslam("sweep", str(spec), "--out", str(tmp_path / "out"), "--no-progress")
+    result = subprocess.run(
+        [*command, "--executor", f"ray={ray_cluster}"], capture_output=True, timeout=300
+    )
+    assert result.returncode == 1
+    assert (
+        "asks for 64 CPUs but the largest node of the Ray cluster has 2" in result.stderr.decode()
+    )
 
 
 def test_evaluate_on_ray_matches_local(

@@ -13,6 +13,7 @@ import os
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Iterator, Mapping
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -23,6 +24,7 @@ __all__ = [
     "Executor",
     "LocalExecutor",
     "RayExecutor",
+    "WorkerLostError",
     "parse_executor",
 ]
 
@@ -33,9 +35,17 @@ EXECUTOR_KINDS = ("local", "ray", "ray=ADDRESS")
 Task = tuple[Any, ...]
 
 
+class WorkerLostError(RuntimeError):
+    """A task's worker process or Ray worker died while running it (a crash, or killed for
+    memory): the task did not raise, it never finished."""
+
+
 class Executor(ABC):
     """Runs ``function(*task)`` for each named task and yields ``(name, result)`` as each one
-    finishes."""
+    finishes.
+
+    With ``failures`` a task that raises, or whose worker dies (:class:`WorkerLostError`), yields
+    ``(name, exception)`` and the others go on; without, the exception is raised."""
 
     @property
     @abstractmethod
@@ -44,7 +54,7 @@ class Executor(ABC):
 
     @abstractmethod
     def run(
-        self, function: Callable[..., Any], tasks: Mapping[str, Task]
+        self, function: Callable[..., Any], tasks: Mapping[str, Task], failures: bool = False
     ) -> Iterator[tuple[str, Any]]:
         """Yield ``(name, function(*task))`` in completion order."""
 
@@ -54,7 +64,11 @@ class LocalExecutor(Executor):
     """``workers`` processes on this machine (spawned, so no OpenCV or GTSAM state is forked);
     one worker runs the tasks in this process, in order, unless ``isolated`` (then in one
     spawned process too: a task that sets its threads, as a sweep's run does, gets a fresh
-    process to set them in)."""
+    process to set them in).
+
+    When a worker dies the pool breaks: the tasks not finished run again one at a time, so the
+    one that kills its worker is found (:class:`WorkerLostError`), then the pool goes on at full
+    size."""
 
     workers: int = 1
     isolated: bool = False
@@ -68,32 +82,74 @@ class LocalExecutor(Executor):
         return self.workers
 
     def run(
-        self, function: Callable[..., Any], tasks: Mapping[str, Task]
+        self, function: Callable[..., Any], tasks: Mapping[str, Task], failures: bool = False
     ) -> Iterator[tuple[str, Any]]:
         if self.workers == 1 and not self.isolated:
             for name, task in tasks.items():
-                yield name, function(*task)
+                yield name, _called(function, task, failures)
             return
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
-            futures = {pool.submit(function, *task): name for name, task in tasks.items()}
+        left = dict(tasks)
+        workers = self.workers
+        while left:
             try:
-                for future in as_completed(futures):
-                    yield futures[future], future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+                for name, result in _pool(function, left, workers, failures):
+                    del left[name]
+                    yield name, result
+            except BrokenProcessPool:
+                if workers > 1:  # find the culprit one task at a time
+                    workers = 1
+                    continue
+                name = next(iter(left))  # the only task in flight
+                del left[name]
+                lost = WorkerLostError(
+                    f"the worker process running {name} died (a crash, or memory)"
+                )
+                if not failures:
+                    raise lost from None
+                yield name, lost
+                workers = self.workers
+
+
+def _called(function: Callable[..., Any], task: Task, failures: bool) -> Any:
+    if not failures:
+        return function(*task)
+    try:
+        return function(*task)
+    except Exception as error:  # reported to the caller, who asked for it
+        return error
+
+
+def _pool(
+    function: Callable[..., Any], tasks: Mapping[str, Task], workers: int, failures: bool
+) -> Iterator[tuple[str, Any]]:
+    """``tasks`` on a fresh pool of ``workers`` spawned processes, in completion order; a
+    :class:`BrokenProcessPool` when a worker dies. Leaving early (an error, Ctrl-C) cancels
+    the queued tasks without waiting for the running ones."""
+    context = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=context)
+    futures = {pool.submit(function, *task): name for name, task in tasks.items()}
+    try:
+        for future in as_completed(futures):
+            error = future.exception()
+            if isinstance(error, BrokenProcessPool):
+                raise error
+            if error is not None and not failures:
+                raise error
+            yield futures[future], error if error is not None else future.result()
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
 @dataclass(frozen=True, slots=True)
 class RayExecutor(Executor):
     """One Ray task per run, each reserving ``num_cpus`` CPUs, on the cluster at ``address``
-    (``None``: a Ray instance started on this machine with ``local_cpus`` CPUs, or all of
-    them). Every node needs gtslam installed (the same version) and the datasets' paths."""
+    (``None``: a Ray instance started on this machine with all its cores). Every node needs
+    gtslam installed (the same version) and the datasets' paths."""
 
     address: str | None = None
     num_cpus: float = 1.0
-    local_cpus: int | None = None
 
     def __post_init__(self) -> None:
         if not (isinstance(self.num_cpus, int | float) and self.num_cpus > 0):
@@ -112,7 +168,7 @@ class RayExecutor(Executor):
         common = {"include_dashboard": False, "log_to_driver": False, "logging_level": "WARNING"}
         if self.address is None:
             # "local": a new instance even where one started by `ray start` runs.
-            ray.init(address="local", num_cpus=self.local_cpus or os.cpu_count(), **common)
+            ray.init(address="local", num_cpus=os.cpu_count(), **common)
         else:
             try:
                 ray.init(address=self.address, **common)
@@ -122,11 +178,24 @@ class RayExecutor(Executor):
                     "'ray start --head' and pass its address as --executor ray=HOST:PORT"
                 ) from error
 
+    def _check_fits(self, ray: Any) -> None:
+        """Refuse tasks no node could ever run (Ray would wait for them forever)."""
+        largest = max(
+            (node["Resources"].get("CPU", 0.0) for node in ray.nodes() if node["Alive"]),
+            default=0.0,
+        )
+        if largest < self.num_cpus:
+            raise ConfigError(
+                f"each run asks for {self.num_cpus:g} CPUs but the largest node of the Ray "
+                f"cluster has {largest:g}; lower cpus_per_run"
+            )
+
     def run(
-        self, function: Callable[..., Any], tasks: Mapping[str, Task]
+        self, function: Callable[..., Any], tasks: Mapping[str, Task], failures: bool = False
     ) -> Iterator[tuple[str, Any]]:
         ray = _ray()
         self._connect(ray)
+        self._check_fits(ray)
         remote = ray.remote(num_cpus=self.num_cpus, max_retries=0)(function)
         pending = {remote.remote(*task): name for name, task in tasks.items()}
         try:
@@ -137,7 +206,11 @@ class RayExecutor(Executor):
                     try:
                         result = ray.get(ref)
                     except ray.exceptions.RayTaskError as error:
-                        raise error.as_instanceof_cause() from None
+                        result = error.as_instanceof_cause()
+                    except ray.exceptions.RayError as error:  # the worker or its node died
+                        result = WorkerLostError(f"the Ray worker running {name} died: {error}")
+                    if isinstance(result, BaseException) and not failures:
+                        raise result
                     yield name, result
         finally:
             for ref in pending:

@@ -44,6 +44,13 @@ def method_list(text: str) -> tuple[str, ...]:
     return methods
 
 
+#: Why ``--jobs`` goes with the local executor only.
+JOBS_WITH_RAY = (
+    "--jobs sets the local worker processes; with --executor ray each run is a Ray task and "
+    "the cluster's CPUs decide how many run at once"
+)
+
+
 def executor_name(text: str) -> str:
     """An executor's name: ``local``, ``ray`` or ``ray=HOST:PORT`` (argparse type)."""
     from gtslam.executors import parse_executor
@@ -162,8 +169,12 @@ def options_from(args: argparse.Namespace, methods: tuple[str, ...]) -> Evaluati
 
 def run(args: argparse.Namespace) -> int:
     """Evaluate and write the report."""
+    from gtslam.errors import ConfigError
     from gtslam.evaluation.pipeline import evaluate
     from gtslam.outputs import OutputFolder
+
+    if args.jobs != 1 and args.executor != "local":
+        raise ConfigError(JOBS_WITH_RAY)
 
     OutputFolder(args.out, "evaluate", args.overwrite, "--overwrite")  # refuse before any work
     report = evaluate(

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import logging
 
-from gtslam.commands.evaluate import add_executor_option
+from gtslam.commands.evaluate import JOBS_WITH_RAY, add_executor_option
 from gtslam.commands.run import positive
 
 log = logging.getLogger(__name__)
@@ -53,9 +53,12 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 
 def run(args: argparse.Namespace) -> int:
     """Run the sweep; exit code 1 when a run failed (each is in the table with its error)."""
+    from gtslam.errors import ConfigError
     from gtslam.executors import parse_executor
     from gtslam.sweep import default_executor, read_spec, sweep
 
+    if args.jobs is not None and args.executor != "local":
+        raise ConfigError(JOBS_WITH_RAY)
     spec = read_spec(args.spec)
     workers = args.jobs or default_executor(spec).workers
     executor = parse_executor(args.executor, workers, spec.cpus_per_run, isolated=True)

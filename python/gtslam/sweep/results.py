@@ -71,7 +71,8 @@ def _quoted(column: str) -> str:
 
 def write_parquet(rows: list[dict[str, Any]], path: Path) -> bool:
     """Write ``rows`` to the Parquet file ``path`` when pyarrow is installed (a column mixing
-    integers and floats is written as floats); whether it was written."""
+    integers and floats is written as floats, one mixing other types as text); whether it was
+    written."""
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -83,5 +84,7 @@ def write_parquet(rows: list[dict[str, Any]], path: Path) -> bool:
         kinds = {type(v) for v in values if v is not None}
         if kinds == {int, float}:
             data[column] = [None if v is None else float(v) for v in values]
+        elif len(kinds) > 1:  # e.g. "none" and 10 swept together: text
+            data[column] = [None if v is None else str(v) for v in values]
     pq.write_table(pa.table(data), path)
     return True

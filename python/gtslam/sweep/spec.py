@@ -22,11 +22,11 @@ Top-level keys (every one but a source optional)::
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
+import os
 import random
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
@@ -37,14 +37,19 @@ from gtslam.errors import ConfigError, DatasetError, GtslamError
 from gtslam.methods import METHODS
 from gtslam.place import Vocabulary
 
-__all__ = ["SOURCE_COLUMNS", "RunSpec", "SweepSpec", "read_spec"]
+__all__ = ["MAX_RUNS", "SOURCE_COLUMNS", "RunSpec", "SweepSpec", "read_spec"]
 
 #: The columns naming a run's data, method and profile, before its ``[set]`` keys.
-SOURCE_COLUMNS = ("dataset", "preset", "seed", "method", "profile")
+SOURCE_COLUMNS = ("dataset", "preset", "seed", "method", "profile", "vocabulary")
 _KEYS = ("presets", "seeds", "datasets", "methods", "profiles", "vocabulary", "cpus_per_run")
 _TABLES = ("set", "sample")
 
 Value = bool | int | float | str | tuple[Any, ...]
+
+#: The most runs one sweep runs (a larger grid needs a ``[sample]``).
+MAX_RUNS = 100_000
+#: SQLite's integers are 64-bit.
+_INT64 = (-(2**63), 2**63 - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,6 +63,8 @@ class RunSpec:
     method: str
     profile: str
     overrides: tuple[tuple[str, Value], ...] = ()
+    #: The SHA-256 (hex, first 16) of the spec's vocabulary file, when it names one.
+    vocabulary: str | None = None
 
     def values(self) -> dict[str, Any]:
         """The run's swept values by column (a tuple value as a JSON list)."""
@@ -67,6 +74,7 @@ class RunSpec:
             "seed": self.seed,
             "method": self.method,
             "profile": self.profile,
+            "vocabulary": self.vocabulary,
         }
         for key, value in self.overrides:
             row[key] = json.dumps(list(value)) if isinstance(value, tuple) else value
@@ -105,24 +113,42 @@ class SweepSpec:
     vocabulary: bytes | None = None
     cpus_per_run: int = 1
 
-    def runs(self) -> list[RunSpec]:
-        """Every run: the cross product of sources × methods × profiles × the grid, in that
-        order, or a seeded sample of ``sample_size`` of them (in the same order)."""
+    def sources(self) -> list[tuple[str | None, str | None, int | None]]:
+        """``(dataset, preset, seed)`` of each source: the presets with each seed, then the
+        datasets."""
         sources: list[tuple[str | None, str | None, int | None]]
         sources = [(None, p, s) for p in self.presets for s in self.seeds]
-        sources += [(d, None, None) for d in self.datasets]
+        return sources + [(d, None, None) for d in self.datasets]
+
+    def size(self) -> int:
+        """How many runs the whole cross product has."""
+        axes = [len(self.sources()), len(self.methods), len(self.profiles)]
+        return math.prod(axes + [len(values) for _, values in self.grid])
+
+    def runs(self) -> list[RunSpec]:
+        """Every run: the cross product of sources × methods × profiles × the grid, in that
+        order, or a seeded sample of ``sample_size`` of them (in the same order, drawn without
+        listing the whole product)."""
+        size = self.size()
+        if self.sample_size is None or self.sample_size >= size:
+            return [self._run(i) for i in range(size)]
+        chosen = random.Random(self.sample_seed).sample(range(size), self.sample_size)
+        return [self._run(i) for i in sorted(chosen)]
+
+    def _run(self, index: int) -> RunSpec:
+        """The run at ``index`` of the cross product (the last axis varies fastest)."""
+        axes: list[Sequence[Any]] = [self.sources(), self.methods, self.profiles]
+        axes += [values for _, values in self.grid]
+        picked = []
+        for axis in reversed(axes):
+            index, position = divmod(index, len(axis))
+            picked.append(axis[position])
+        source, method, profile, *values = reversed(picked)
         keys = [key for key, _ in self.grid]
-        runs = [
-            RunSpec(*source, method, profile, tuple(zip(keys, values, strict=True)))
-            for source in sources
-            for method in self.methods
-            for profile in self.profiles
-            for values in itertools.product(*(v for _, v in self.grid))
-        ]
-        if self.sample_size is None or self.sample_size >= len(runs):
-            return runs
-        chosen = random.Random(self.sample_seed).sample(range(len(runs)), self.sample_size)
-        return [runs[i] for i in sorted(chosen)]
+        overrides = tuple(zip(keys, values, strict=True))
+        digest = None if self.vocabulary is None else _digest(self.vocabulary)
+        dataset, preset, seed = source
+        return RunSpec(dataset, preset, seed, method, profile, overrides, digest)
 
     def swept(self) -> list[str]:
         """The columns that take more than one value (the figures' parameters)."""
@@ -151,9 +177,26 @@ def read_spec(path: str | Path) -> SweepSpec:
     path = Path(path)
     document = read_toml(path)
     try:
-        return _spec(document, path)
+        spec = _spec(document, path)
+        _check_runs(spec)
     except (ConfigError, DatasetError) as error:
         raise ConfigError(f"{path}: {error}") from None
+    return spec
+
+
+def _check_runs(spec: SweepSpec) -> None:
+    """Refuse a grid too large to run unsampled, and any run whose configuration is bad
+    (values that are each right may still not go together)."""
+    size = spec.size()
+    if min(size, spec.sample_size or size) > MAX_RUNS:
+        raise ConfigError(
+            f"the grid has {size} runs, more than {MAX_RUNS}; take a [sample] of at most {MAX_RUNS}"
+        )
+    for run in spec.runs():
+        try:
+            run.config()
+        except ConfigError as error:
+            raise ConfigError(f"run {run.name}: {error}") from None
 
 
 def _spec(document: Mapping[str, Any], path: Path) -> SweepSpec:
@@ -169,6 +212,8 @@ def _spec(document: Mapping[str, Any], path: Path) -> SweepSpec:
         raise ConfigError("seeds render synthetic presets, and no presets are given")
     seeds = _integers(document, "seeds", (0,))
     datasets = tuple(_dataset(path.parent / d) for d in _strings(document, "datasets", ()))
+    if len(set(datasets)) != len(datasets):
+        raise ConfigError(f"datasets names one folder twice: {_shown(list(datasets))}")
     if not presets and not datasets:
         raise ConfigError("empty grid: give presets = [...] or datasets = [...]")
     methods = (
@@ -178,7 +223,7 @@ def _spec(document: Mapping[str, Any], path: Path) -> SweepSpec:
     )
     profiles = _names(document, "profiles", PROFILES, ("default",))
     grid = tuple(_grid(document.get("set", {})))
-    for method, profile in itertools.product(methods, profiles):
+    for method, profile in ((m, p) for m in methods for p in profiles):
         for key, values in grid:
             for value in values:
                 try:
@@ -189,6 +234,8 @@ def _spec(document: Mapping[str, Any], path: Path) -> SweepSpec:
     for key in sample:
         if key not in ("size", "seed"):
             raise ConfigError(f"unknown key sample.{key}; a sample has size and seed")
+    if sample and "size" not in sample:
+        raise ConfigError("sample.size is missing: how many runs to draw")
     vocabulary = document.get("vocabulary")
     if vocabulary is not None:
         if not isinstance(vocabulary, str):
@@ -210,10 +257,10 @@ def _spec(document: Mapping[str, Any], path: Path) -> SweepSpec:
         methods,
         profiles,
         grid,
-        _count(sample, "size", None),
-        _count(sample, "seed", 0, minimum=0) or 0,
+        _count(sample, "size", 1) if "size" in sample else None,
+        _count(sample, "seed", 0, minimum=0),
         vocabulary,
-        _count(document, "cpus_per_run", 1) or 1,
+        _count(document, "cpus_per_run", 1),
     )
 
 
@@ -254,28 +301,33 @@ def _integers(document: Mapping[str, Any], key: str, default: tuple[int, ...]) -
     items = _list(document, key)
     if items is None:
         return default
-    wrong = [i for i in items if isinstance(i, bool) or not isinstance(i, int) or i < 0]
+    wrong = [i for i in items if _not_int64(i) or i < 0]
     if wrong:
-        raise ConfigError(f"{key} must be non-negative integers, got {_shown(wrong[0])}")
+        raise ConfigError(f"{key} must be integers from 0 to 2^63 - 1, got {_shown(wrong[0])}")
     return tuple(items)
 
 
-def _count(table: Mapping[str, Any], key: str, default: int | None, minimum: int = 1) -> int | None:
+def _count(table: Mapping[str, Any], key: str, default: int, minimum: int = 1) -> int:
     value = table.get(key, default)
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+    if _not_int64(value) or value < minimum:
         raise ConfigError(f"{key} must be an integer >= {minimum}, got {_shown(value)}")
-    return value
+    return int(value)
+
+
+def _not_int64(value: object) -> bool:
+    """Whether ``value`` is not an integer SQLite can store (booleans are not integers)."""
+    return (
+        isinstance(value, bool) or not isinstance(value, int) or not _INT64[0] <= value <= _INT64[1]
+    )
 
 
 def _dataset(path: Path) -> str:
     """A dataset's absolute path, opened once: a missing or malformed one fails here."""
     try:
         Dataset.open(path)
-    except DatasetError as error:
+    except (DatasetError, OSError) as error:
         raise ConfigError(f"datasets: {error}") from None
-    return str(path.resolve())
+    return os.path.normpath(path.absolute())
 
 
 def _grid(table: Mapping[str, Any]) -> Iterator[tuple[str, tuple[Value, ...]]]:
@@ -294,6 +346,10 @@ def _grid(table: Mapping[str, Any]) -> Iterator[tuple[str, tuple[Value, ...]]]:
         values = value if swept else [value]
         if not values:
             raise ConfigError(f"empty grid: set.{key} = []")
+        if len({_shown(v) for v in values}) != len(values):
+            raise ConfigError(f"set.{key} repeats a value: {_shown(values)}")
+        if any(isinstance(v, int) and not isinstance(v, bool) and _not_int64(v) for v in values):
+            raise ConfigError(f"set.{key}: integers must fit in 64 bits: {_shown(values)}")
         yield key, tuple(tuple(v) if isinstance(v, list) else v for v in values)
 
 
@@ -314,6 +370,10 @@ def _nested(overrides: tuple[tuple[str, Value], ...]) -> dict[str, Any]:
         section, _, name = key.partition(".")
         document.setdefault(section, {})[name] = list(value) if isinstance(value, tuple) else value
     return document
+
+
+def _digest(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
 
 
 def _shown(value: object) -> str:

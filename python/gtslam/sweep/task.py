@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from gtslam._core import __version__
 from gtslam.dataset import Dataset
 from gtslam.evaluation.accuracy import metrics
 from gtslam.evaluation.loops import false_loops, label_loops
@@ -31,7 +32,7 @@ from gtslam.runner import (
 )
 from gtslam.sweep.spec import RunSpec
 
-__all__ = ["SweepTask", "TaskOutcome", "dataset_of", "run_task", "scores"]
+__all__ = ["SweepTask", "TaskOutcome", "dataset_of", "failed", "run_task", "scores"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,12 +83,27 @@ def run_task(task: SweepTask) -> TaskOutcome:
         result = run_dataset(dataset, config, vocabulary, progress=False, lookahead=task.cpus > 1)
         times["run_s"] = time.perf_counter() - begun
         files = output_files(result)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except BaseException as error:  # a panic of the Rust core too: recorded, the sweep goes on
+        return failed(run, error, times)
+    try:
         row.update(scores(files, dataset), **times)
-    except Exception as error:  # recorded in the table; the sweep goes on
-        row.update(status="failed", error=f"{type(error).__name__}: {error}", **times)
-        return TaskOutcome(run.name, row)
+    except Exception as error:  # the run's files are kept; its scores are missing
+        outcome = failed(run, error, times, "scoring the run")
+        return TaskOutcome(run.name, outcome.row, files)
     row.update(status="ok", error=None)
     return TaskOutcome(run.name, row, files)
+
+
+def failed(
+    run: RunSpec, error: BaseException, times: dict[str, float] | None = None, doing: str = ""
+) -> TaskOutcome:
+    """The outcome of ``run`` failed with ``error`` (while ``doing``), without files."""
+    where = f"{doing}: " if doing else ""
+    message = f"{where}{type(error).__name__}: {error}"
+    row = {"run": run.name, **run.values(), "status": "failed", "error": message, **(times or {})}
+    return TaskOutcome(run.name, row)
 
 
 def scores(files: dict[str, bytes], dataset: Dataset) -> dict[str, Any]:
@@ -138,7 +154,7 @@ def dataset_of(run: RunSpec, cache: Path) -> Dataset:
     from gtslam.synthetic import generate_dataset
 
     cache.mkdir(parents=True, exist_ok=True)
-    folder = cache / f"{run.preset}-s{run.seed}"
+    folder = cache / f"{run.preset}-s{run.seed}-gtslam{__version__}"  # a newer one renders anew
     with (cache / f".{folder.name}.lock").open("w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         if not (folder / ".complete").exists():
