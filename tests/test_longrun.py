@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,11 @@ from gtslam.synthetic.presets import PRESETS
 
 
 def _sample(frame: int, total_s: float, orb_s: float = math.nan, rss: int = 0) -> FrameSample:
-    return FrameSample(frame, 0, total_s, total_s / 2, 0.0, 0.0, 0.0, 0.0, orb_s, rss)
+    """A frame whose work is 1.5x its wall time, and the bare ORB's 1.2x (two threads)."""
+    work = 1.5 * total_s
+    return FrameSample(
+        frame, 0, total_s, total_s / 2, 0.0, 0.0, 0.0, 0.0, orb_s, rss, work, 1.2 * orb_s
+    )
 
 
 @pytest.mark.parametrize(
@@ -78,6 +83,8 @@ def test_targets_on_a_constructed_run() -> None:
     assert targets["accuracy_growth"]["value"] == pytest.approx(3.0)
     assert not targets["accuracy_growth"]["met"]
     assert targets["orb_floor"]["value"] == pytest.approx(np.median(total) / 0.008)
+    assert targets["orb_work"]["value"] == pytest.approx(1.5 * np.median(total) / (1.2 * 0.008))
+    assert not targets["orb_work"]["met"]
 
 
 def test_run_long_measures_every_frame() -> None:
@@ -95,10 +102,17 @@ def test_run_long_measures_every_frame() -> None:
         assert 0.0 < inserted <= s.total_s
         assert s.rss_bytes > 0
         assert math.isfinite(s.orb_s) == (s.frame % 3 == 0)
+        assert math.isfinite(s.orb_work_s) == (s.frame % 3 == 0)
+        assert s.work_s > 0.0
     # Every piece of work happens inside some window, so the windows add up to at least the
     # features (worker) and at least the insertions (main thread).
     total = sum(s.total_s for s in samples)
     assert total >= sum(s.features_s for s in samples)
+    # The work counts both threads' CPU time: at least the worker's features (CPU-bound ORB)
+    # less what waiting costs, and never more than the machine's cores' worth of the windows.
+    work = sum(s.work_s for s in samples)
+    cores = os.cpu_count() or 1
+    assert 0.5 * sum(s.features_s for s in samples) <= work <= 1.05 * cores * total
     assert total >= sum(s.match_s + s.place_s + s.estimate_s + s.backend_s for s in samples)
     scene = scenario.scene()
     for session, path in enumerate(scene.paths):
@@ -120,6 +134,7 @@ def test_bench_command_writes_its_outputs(tmp_path: Path) -> None:
     assert set(document["targets"]) == {
         "flat_cost",
         "orb_floor",
+        "orb_work",
         "memory_per_frame_kb",
         "accuracy_growth",
         "paper_overhead",

@@ -8,7 +8,8 @@ nothing is pending at the end. The profile comparison inserts frame by frame
 (:meth:`Slam.insert_frame` does all of a frame's work), so its time outside ORB is work, not
 overlap. On every ``orb_every``-th frame the bare ORB cost (gray conversion plus
 ``detectAndCompute`` with the same parameters) is timed on the same image, with the worker
-idle: the floor no single-threaded pipeline can go below.
+idle: the floor no single-threaded pipeline can go below. Beside each wall time the process's
+CPU time over the same span (all threads: the work a robot's computer pays) is measured.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from time import perf_counter
+from time import perf_counter, process_time
 from typing import Any
 
 import cv2
@@ -54,7 +55,9 @@ class FrameSample:
     """One frame's measurements: ``total_s`` the frame's wall time (in the long run its
     pipelined window, see :func:`_feed_pipelined`), seconds per stage (``features_s`` ran on the
     worker thread in the previous window, except for a session's first frame), the bare ORB
-    seconds on the same image (NaN when not sampled) and the resident memory after it."""
+    seconds on the same image (NaN when not sampled), the resident memory after it, and the
+    *work*: ``work_s`` the CPU time of all the process's threads over the same span as
+    ``total_s``, ``orb_work_s`` the bare ORB's (OpenCV may use more than one thread)."""
 
     frame: int
     session: int
@@ -66,6 +69,8 @@ class FrameSample:
     backend_s: float
     orb_s: float
     rss_bytes: int
+    work_s: float = math.nan
+    orb_work_s: float = math.nan
 
 
 #: The stage columns of :class:`FrameSample`, in pipeline order.
@@ -133,9 +138,29 @@ def train_vocabulary(scenario: LongRunScenario, config: Config, images: int = 60
     return Vocabulary.train(descriptors, settings.k, settings.levels, settings.seed)
 
 
+@dataclass(frozen=True, slots=True)
+class _Span:
+    """Wall time and the process's CPU time (all threads) since it was made."""
+
+    wall: float = field(default_factory=perf_counter)
+    cpu: float = field(default_factory=process_time)
+
+    def seconds(self) -> tuple[float, float]:
+        return perf_counter() - self.wall, process_time() - self.cpu
+
+
+_NOT_SAMPLED = (math.nan, math.nan)
+
+
 def _sample(
-    slam: Slam, frame_id: int, frame: int, session: int, total_s: float, orb_s: float
+    slam: Slam,
+    frame_id: int,
+    frame: int,
+    session: int,
+    span: _Span,
+    orb: tuple[float, float],
 ) -> FrameSample:
+    total_s, work_s = span.seconds()
     t = slam.frame(frame_id).times
     return FrameSample(
         frame,
@@ -146,8 +171,10 @@ def _sample(
         t.place_s,
         t.estimate_s,
         t.backend_s,
-        orb_s,
+        orb[0],
         _rss_bytes(),
+        work_s,
+        orb[1],
     )
 
 
@@ -157,10 +184,11 @@ def scene_frames(scene: Scene, session: int) -> Iterator[SourceFrame]:
         yield SourceFrame(image, pose, None, (session, position))
 
 
-def _bare_orb_s(orb: Any, image: NDArray[np.uint8]) -> float:
-    tick = perf_counter()
+def _bare_orb(orb: Any, image: NDArray[np.uint8]) -> tuple[float, float]:
+    """The bare ORB's wall and CPU seconds on ``image``."""
+    span = _Span()
     orb.detectAndCompute(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), None)
-    return perf_counter() - tick
+    return span.seconds()
 
 
 def _finish(slams: Sequence[Slam], runs: Sequence[ProfileRun]) -> None:
@@ -188,14 +216,12 @@ def _feed(
         for position, source in enumerate(scene_frames(scene, session)):
             image = source.load()
             poses.append(source.truth)
-            orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
+            bare = _bare_orb(orb, image) if frame % orb_every == 0 else _NOT_SAMPLED
             prior = first_frame_priors(position, source)
             for slam, run in zip(slams, runs, strict=True):
-                tick = perf_counter()
+                span = _Span()
                 frame_id = slam.insert_frame(image, prior=prior)
-                run.samples.append(
-                    _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)
-                )
+                run.samples.append(_sample(slam, frame_id, frame, session, span, bare))
             frame += 1
             if bar is not None:
                 bar.update()
@@ -231,9 +257,9 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
                 position, source = current
                 image = source.load()
                 poses.append(source.truth)
-                orb_s = _bare_orb_s(orb, image) if frame % orb_every == 0 else math.nan
+                bare = _bare_orb(orb, image) if frame % orb_every == 0 else _NOT_SAMPLED
                 following = next(rendered, None)
-                tick = perf_counter()
+                span = _Span()
                 if observation is None:
                     observation = slam.observe(image)
                 ahead = (
@@ -242,9 +268,7 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
                 prior = first_frame_priors(position, source)
                 frame_id = slam.insert_frame(observation, prior=prior)
                 observation = None if ahead is None else ahead.result()
-                run.samples.append(
-                    _sample(slam, frame_id, frame, session, perf_counter() - tick, orb_s)
-                )
+                run.samples.append(_sample(slam, frame_id, frame, session, span, bare))
                 current = following
                 frame += 1
                 if bar is not None:

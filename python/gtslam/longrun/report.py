@@ -46,17 +46,22 @@ def markdown(document: dict[str, Any]) -> str:
             f"sessions ({run['method']}, {run['profile']} profile"
             f"{', map file' if run['map_path'] else ''}): frame time median "
             f"{frame['median']:.1f} ms, p95 {frame['p95']:.1f} ms, max {frame['max']:.0f} ms; "
-            f"bare ORB {run['orb_median_ms']:.1f} ms; peak memory {run['peak_rss_mb']:.0f} MB; "
+            f"bare ORB {run['orb_median_ms']:.1f} ms; work (CPU time of all threads) per frame "
+            f"{run['work_median_ms']:.1f} ms against the bare ORB's {run['orb_work_median_ms']:.1f}"
+            f" ms; peak memory {run['peak_rss_mb']:.0f} MB; "
             f"position RMSE {1e3 * run['position_rmse_m']:.2f} mm "
             f"({run['loops_accepted']} loop closures).",
         ]
     if "comparison" in document:
-        lines += ["", "| profile | frame ms | outside ORB ms | last 10 % ms | RMSE mm |"]
-        lines.append("|---|---|---|---|---|")
+        lines += [
+            "",
+            "| profile | frame ms | work ms | outside ORB ms | last 10 % ms | RMSE mm |",
+            "|---|---|---|---|---|---|",
+        ]
         for name, p in document["comparison"]["profiles"].items():
             lines.append(
-                f"| {name} | {p['median_ms']:.1f} | {p['overhead_ms']:.1f} | "
-                f"{p['overhead_last_10pct_ms']:.1f} | {1e3 * p['position_rmse_m']:.2f} |"
+                f"| {name} | {p['median_ms']:.1f} | {p['work_ms']:.1f} | {p['overhead_ms']:.1f} "
+                f"| {p['overhead_last_10pct_ms']:.1f} | {1e3 * p['position_rmse_m']:.2f} |"
             )
     return "\n".join(lines) + "\n"
 

@@ -28,6 +28,11 @@ TARGETS: dict[str, tuple[str, float, str]] = {
         "max",
     ),
     "orb_floor": ("median frame time / median bare ORB time on the same frames", 1.5, "max"),
+    "orb_work": (
+        "median frame work (CPU time of all threads) / median bare ORB work on the same frames",
+        1.3,
+        "max",
+    ),
     "memory_per_frame_kb": (
         "resident memory growth per frame [KB] after the first 10 %",
         100,
@@ -58,7 +63,8 @@ def _median_ms(values: NDArray[np.float64]) -> float:
 
 def windows(samples: Sequence[FrameSample], size: int) -> list[dict[str, float]]:
     """Per window of ``size`` frames: frame range, median / p95 / max frame time [ms], the
-    median of each stage and of the bare ORB time [ms], and resident memory at its end [MB]."""
+    median of each stage, of the bare ORB time and of the frame's and the bare ORB's work [ms],
+    and resident memory at its end [MB]."""
     rows = []
     for start in range(0, len(samples), size):
         chunk = samples[start : start + size]
@@ -70,6 +76,8 @@ def windows(samples: Sequence[FrameSample], size: int) -> list[dict[str, float]]
             "p95_ms": float(np.percentile(total, 95)),
             "max_ms": float(total.max()),
             "orb_median_ms": _median_ms(_column(chunk, "orb_s")),
+            "work_median_ms": _median_ms(_column(chunk, "work_s")),
+            "orb_work_median_ms": _median_ms(_column(chunk, "orb_work_s")),
             "rss_mb": chunk[-1].rss_bytes / 2**20,
         }
         for stage in STAGES:
@@ -117,9 +125,19 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
         "orb_floor": _target(
             "orb_floor", float(np.median(total) / np.nanmedian(_column(samples, "orb_s")))
         ),
+        "orb_work": _target("orb_work", _work_ratio(samples)),
         "memory_per_frame_kb": _target("memory_per_frame_kb", slope / 1e3),
         "accuracy_growth": _target("accuracy_growth", _ratio(pooled(last), pooled(first))),
     }
+
+
+def _work_ratio(samples: Sequence[FrameSample]) -> float:
+    """Median frame work / median bare ORB work."""
+    work = _column(samples, "work_s")
+    orb = _column(samples, "orb_work_s")
+    if not (np.isfinite(work).any() and np.isfinite(orb).any()):
+        return float("nan")
+    return float(np.nanmedian(work) / np.nanmedian(orb))
 
 
 def _ratio(value: float, base: float) -> float:
@@ -133,6 +151,7 @@ def _profile_summary(run: ProfileRun, truth: Poses) -> dict[str, Any]:
     tail = samples[len(samples) - max(len(samples) // 10, 1) :]
     return {
         "median_ms": _median_ms(_column(samples, "total_s")),
+        "work_ms": _median_ms(_column(samples, "work_s")),
         "overhead_ms": overhead_s(samples) * 1e3,
         "overhead_last_10pct_ms": overhead_s(tail) * 1e3,
         "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
@@ -163,6 +182,8 @@ def summarise(
                 "max": float(total.max()),
             },
             "orb_median_ms": _median_ms(_column(samples, "orb_s")),
+            "work_median_ms": _median_ms(_column(samples, "work_s")),
+            "orb_work_median_ms": _median_ms(_column(samples, "orb_work_s")),
             "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
             "peak_rss_mb": long.peak_rss_bytes / 2**20,
             "position_rmse_m": position_rmse_m(run.snapshots, long.truth),
@@ -180,6 +201,7 @@ def summarise(
         document["comparison"] = {
             "scenario": _scenario(comparison.scenario),
             "orb_median_ms": _median_ms(_column(runs["default"].samples, "orb_s")),
+            "orb_work_median_ms": _median_ms(_column(runs["default"].samples, "orb_work_s")),
             "profiles": profiles,
         }
         default, paper = profiles["default"], profiles["paper"]
