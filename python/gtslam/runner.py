@@ -48,6 +48,7 @@ __all__ = [
     "chosen_sessions",
     "dataset_vocabulary",
     "output_files",
+    "read_files",
     "run_dataset",
     "run_sources",
     "source_vocabulary",
@@ -358,7 +359,12 @@ def output_files(result: RunResult) -> dict[str, bytes]:
     another machine; :func:`write_files` writes them)."""
     with tempfile.TemporaryDirectory(prefix="gtslam-run-") as folder:
         write_outputs(Path(folder), result)
-        return {path.name: path.read_bytes() for path in sorted(Path(folder).iterdir())}
+        return read_files(Path(folder))
+
+
+def read_files(folder: Path) -> dict[str, bytes]:
+    """The files directly in ``folder``, by name (:func:`write_files` writes them back)."""
+    return {path.name: path.read_bytes() for path in sorted(folder.iterdir()) if path.is_file()}
 
 
 def write_files(out: Path, files: Mapping[str, bytes]) -> None:

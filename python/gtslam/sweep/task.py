@@ -26,9 +26,9 @@ from gtslam.runner import (
     FRAGMENT_STARTS,
     TIME_COLUMNS,
     dataset_vocabulary,
-    output_files,
+    read_files,
     run_dataset,
-    write_files,
+    write_outputs,
 )
 from gtslam.sweep.spec import RunSpec
 
@@ -82,16 +82,18 @@ def run_task(task: SweepTask) -> TaskOutcome:
         begun = time.perf_counter()
         result = run_dataset(dataset, config, vocabulary, progress=False, lookahead=task.cpus > 1)
         times["run_s"] = time.perf_counter() - begun
-        files = output_files(result)
     except (KeyboardInterrupt, SystemExit):
         raise
     except BaseException as error:  # a panic of the Rust core too: recorded, the sweep goes on
         return failed(run, error, times)
-    try:
-        row.update(scores(files, dataset), **times)
-    except Exception as error:  # the run's files are kept; its scores are missing
-        outcome = failed(run, error, times, "scoring the run")
-        return TaskOutcome(run.name, outcome.row, files)
+    with tempfile.TemporaryDirectory(prefix="gtslam-sweep-run-") as folder:
+        write_outputs(Path(folder), result)  # once: scored here, sent back as bytes
+        files = read_files(Path(folder))
+        try:
+            row.update(scores(RunData.read(Path(folder), "run"), dataset), **times)
+        except Exception as error:  # the run's files are kept; its scores are missing
+            outcome = failed(run, error, times, "scoring the run")
+            return TaskOutcome(run.name, outcome.row, files)
     row.update(status="ok", error=None)
     return TaskOutcome(run.name, row, files)
 
@@ -106,25 +108,23 @@ def failed(
     return TaskOutcome(run.name, row)
 
 
-def scores(files: dict[str, bytes], dataset: Dataset) -> dict[str, Any]:
+def scores(run: RunData, dataset: Dataset) -> dict[str, Any]:
     """A run's accuracy (snapshot RMSE pooled and per session, final graph, located share),
     loops (candidates, accepted, false: :func:`gtslam.evaluation.loops.false_loops`),
-    fragments and median time per frame of each stage (columns ending ``_s``)."""
-    with tempfile.TemporaryDirectory(prefix="gtslam-scores-") as folder:
-        write_files(Path(folder), files)
-        run = RunData.read(Path(folder), "run")
+    fragments and median time per frame of each stage (columns ending ``_s``), from its files
+    read back as ``run``."""
     truth = ground_truth(dataset)
     document = metrics([run], truth)
-    final = document["final_graph"]["run"]
+    final = document["final_graph"][run.name]
     row: dict[str, Any] = {
         "frames": int(sum(len(poses) for poses in truth.values())),
-        "located": document["located"]["run"],
-        "position_rmse_m": document["position_rmse_m"]["run"],
-        "orientation_rmse_deg": document["orientation_rmse_deg"]["run"],
+        "located": document["located"][run.name],
+        "position_rmse_m": document["position_rmse_m"][run.name],
+        "orientation_rmse_deg": document["orientation_rmse_deg"][run.name],
         "final_position_rmse_m": final["position_rmse_m"],
         "final_orientation_rmse_deg": final["orientation_rmse_deg"],
     }
-    for session, scored in document["per_session"]["run"].items():
+    for session, scored in document["per_session"][run.name].items():
         row[f"session_{session}_position_rmse_m"] = scored["position_rmse_m"]
         row[f"session_{session}_orientation_rmse_deg"] = scored["orientation_rmse_deg"]
     labelled = label_loops(run.loops, truth, dataset.camera)
