@@ -45,7 +45,7 @@ from gtslam.texture import (
 if TYPE_CHECKING:
     from gtslam.config import Config
     from gtslam.features import Features, extract_features
-    from gtslam.matching import match_features
+    from gtslam.matching import match_features, match_guided
     from gtslam.records import FrameInput, Observation
     from gtslam.slam import Slam
 
@@ -59,6 +59,7 @@ _LAZY = {
     "Slam": "gtslam.slam",
     "extract_features": "gtslam.features",
     "match_features": "gtslam.matching",
+    "match_guided": "gtslam.matching",
 }
 
 
@@ -106,6 +107,7 @@ __all__ = [
     "kld_score",
     "kld_score_counts",
     "match_features",
+    "match_guided",
     "overlap_area",
     "overlap_areas",
     "simple_overlap_area",

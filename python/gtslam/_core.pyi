@@ -25,6 +25,7 @@ __all__ = [
     "kld_score",
     "kld_score_counts",
     "lens_pixels",
+    "match_guided",
     "match_ratio",
     "overlap_area",
     "overlap_areas",
@@ -177,6 +178,15 @@ class Vocabulary:
 
 def match_ratio(
     query: NDArray[np.uint8], train: NDArray[np.uint8], ratio: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
+def match_guided(
+    query: NDArray[np.uint8],
+    query_points: NDArray[np.float64],
+    train: NDArray[np.uint8],
+    train_points: NDArray[np.float64],
+    radius: float,
+    ratio: float,
+    max_distance: int,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]: ...
 
 @final

@@ -7,6 +7,10 @@ popcount, query rows split over threads), deterministic and equal to OpenCV's
 FLANN's randomised KD-trees over the descriptors cast to float32 (so L2 over the 32 byte
 values, not Hamming), approximate and not deterministic. Matching is one-directional: no
 cross-check, several query descriptors may match the same train descriptor.
+
+:func:`match_guided` searches only near a predicted motion (docs/method.md §15): each query
+descriptor among the train descriptors whose floor point, moved into the query frame by the
+prediction, lies within a radius of its own.
 """
 
 from __future__ import annotations
@@ -16,12 +20,13 @@ from typing import Any, Literal
 
 import cv2
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gtslam import _core
 from gtslam.features import Features
+from gtslam.se2 import transform_points
 
-__all__ = ["Matches", "match_features"]
+__all__ = ["Matches", "match_features", "match_guided"]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -126,3 +131,48 @@ def match_features(
         train_idx=indices[keep, 0],
         distances=distances[keep, 0],
     )
+
+
+def match_guided(
+    query: Features,
+    train: Features,
+    query_from_train: ArrayLike,
+    radius_m: float,
+    ratio: float = 0.5,
+    max_distance: int = 64,
+) -> Matches:
+    """Match each query descriptor among the train descriptors predicted near it.
+
+    The train floor points are moved into the query frame by ``query_from_train``; a query
+    descriptor's candidates are the train descriptors within ``radius_m`` of its floor point.
+    It is matched to the nearest candidate (Hamming, the lowest index first among equals) when
+    that is at most ``max_distance`` bits away and, with two or more candidates, strictly
+    closer than ``ratio`` times the second (a lone candidate is judged by ``max_distance``
+    alone).
+
+    Raises
+    ------
+    TypeError
+        Descriptors are not uint8.
+    ValueError
+        A shape is wrong, the pose or a point is not finite, ``radius_m`` is not positive,
+        ``ratio`` is outside [0, 1] or ``max_distance`` outside [0, 256].
+    """
+    q = _descriptors(query, "query")
+    t = _descriptors(train, "train")
+    pose = np.asarray(query_from_train, dtype=np.float64)
+    if pose.shape != (3,) or not np.isfinite(pose).all():
+        raise ValueError(f"query_from_train must be 3 finite numbers (x, y, theta), got {pose}")
+    if isinstance(max_distance, bool) or not 0 <= int(max_distance) <= 256:
+        raise ValueError(f"max_distance must be an integer in [0, 256], got {max_distance!r}")
+    predicted = transform_points(pose, train.points_m)
+    query_idx, train_idx, distances = _core.match_guided(
+        q,
+        np.ascontiguousarray(query.points_m),
+        t,
+        np.ascontiguousarray(predicted),
+        float(radius_m),
+        float(ratio),
+        int(max_distance),
+    )
+    return Matches(query_idx.astype(np.intp), train_idx.astype(np.intp), distances)

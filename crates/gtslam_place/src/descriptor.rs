@@ -122,6 +122,15 @@ impl BitCounts {
     }
 }
 
+/// Descriptors from 32-byte chunks of `bytes` (a trailing partial chunk is dropped), for tests.
+#[cfg(test)]
+pub(crate) fn descriptors(bytes: &[u8]) -> Vec<Descriptor> {
+    bytes
+        .chunks_exact(DESCRIPTOR_BYTES)
+        .map(|c| Descriptor::from_bytes(c.try_into().unwrap()))
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

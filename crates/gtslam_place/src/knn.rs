@@ -3,7 +3,9 @@
 //! Brute force over every train descriptor, as OpenCV's `BFMatcher(NORM_HAMMING).knnMatch`
 //! with `k = 2`, with its tie rule: a later train descriptor displaces a neighbour only when it
 //! is strictly closer, so of equally close descriptors the lowest index comes first. Query rows
-//! are split over rayon's threads; the result does not depend on the thread count.
+//! are split over rayon's threads when there are more than [`PARALLEL_PAIRS`] pairs to compare
+//! (fewer run on the calling thread: waking threads that share their cores with the next
+//! frame's ORB costs more than they save); the result does not depend on the thread count.
 
 use rayon::prelude::*;
 
@@ -12,6 +14,8 @@ use crate::Descriptor;
 
 /// Query rows per parallel work item.
 const CHUNK: usize = 64;
+/// Query × train pairs above which the rows are split over threads.
+const PARALLEL_PAIRS: usize = 1 << 18;
 
 /// The two nearest train descriptors of one query descriptor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -27,12 +31,21 @@ pub struct Neighbours {
 }
 
 impl Neighbours {
-    const NONE: Self = Self {
+    pub(crate) const NONE: Self = Self {
         best: u32::MAX,
         best_distance: u32::MAX,
         second: u32::MAX,
         second_distance: u32::MAX,
     };
+
+    /// The match of query row `query` to the nearest neighbour.
+    pub(crate) fn matched(&self, query: usize) -> RatioMatch {
+        RatioMatch {
+            query: query as u32,
+            train: self.best,
+            distance: self.best_distance,
+        }
+    }
 }
 
 /// One match kept by the ratio test: query row, train row and their Hamming distance.
@@ -80,6 +93,10 @@ fn nearest_two(query: &Descriptor, train: &[Descriptor]) -> Neighbours {
 /// ```
 pub fn two_nearest(query: &[Descriptor], train: &[Descriptor]) -> Vec<Neighbours> {
     let mut out = vec![Neighbours::NONE; query.len()];
+    if query.len().saturating_mul(train.len()) <= PARALLEL_PAIRS {
+        nearest_rows(query, train, &mut out);
+        return out;
+    }
     out.par_chunks_mut(CHUNK)
         .zip(query.par_chunks(CHUNK))
         .for_each(|(found, rows)| nearest_rows(rows, train, found));
@@ -117,11 +134,7 @@ pub fn ratio_matches(query: &[Descriptor], train: &[Descriptor], ratio: f64) -> 
         .into_iter()
         .enumerate()
         .filter(|(_, n)| f64::from(n.best_distance) < ratio * f64::from(n.second_distance))
-        .map(|(i, n)| RatioMatch {
-            query: i as u32,
-            train: n.best,
-            distance: n.best_distance,
-        })
+        .map(|(i, n)| n.matched(i))
         .collect()
 }
 
@@ -130,13 +143,7 @@ mod tests {
     use proptest::prelude::*;
 
     use super::*;
-
-    fn descriptors(bytes: &[u8]) -> Vec<Descriptor> {
-        bytes
-            .chunks_exact(32)
-            .map(|c| Descriptor::from_bytes(c.try_into().unwrap()))
-            .collect()
-    }
+    use crate::descriptor::descriptors;
 
     /// Sorting by (distance, index) is the specification of the tie rule.
     fn reference(query: &Descriptor, train: &[Descriptor]) -> Vec<(u32, u32)> {
@@ -169,6 +176,19 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn threads_give_the_serial_result() {
+        // 600 x 600 pairs are above PARALLEL_PAIRS: split over threads.
+        let bytes: Vec<u8> = (0..32 * 1200u32)
+            .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8 & 3)
+            .collect();
+        let all = descriptors(&bytes);
+        let (query, train) = all.split_at(600);
+        assert!(query.len() * train.len() > PARALLEL_PAIRS);
+        let serial: Vec<Neighbours> = query.iter().map(|q| nearest_two(q, train)).collect();
+        assert_eq!(two_nearest(query, train), serial);
     }
 
     #[test]

@@ -7,8 +7,8 @@
 use std::sync::{Arc, PoisonError, RwLock};
 
 use gtslam_place::{
-    ratio_matches, BowVector, Descriptor, PlaceDatabase, PlaceError, QueryConfig, RatioMatch,
-    TrainConfig, Vocabulary, DESCRIPTOR_BYTES,
+    guided_ratio_matches, ratio_matches, BowVector, Descriptor, PlaceDatabase, PlaceError, Point,
+    QueryConfig, RatioMatch, TrainConfig, Vocabulary, DESCRIPTOR_BYTES,
 };
 use numpy::ndarray::{Array2, Ix2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyUntypedArrayMethods};
@@ -453,20 +453,86 @@ fn match_ratio<'py>(
             })
             .collect())
     })?;
-    let column = |f: fn(&gtslam_place::RatioMatch) -> i64| kept.iter().map(f).collect::<Vec<_>>();
-    Ok((
+    Ok(match_arrays(py, &kept))
+}
+
+/// The columns of kept matches as `match_ratio` returns them.
+fn match_arrays<'py>(py: Python<'py>, kept: &[RatioMatch]) -> MatchArrays<'py> {
+    let column = |f: fn(&RatioMatch) -> i64| kept.iter().map(f).collect::<Vec<_>>();
+    (
         column(|m| i64::from(m.query)).into_pyarray(py),
         column(|m| i64::from(m.train)).into_pyarray(py),
         kept.iter()
             .map(|m| f64::from(m.distance))
             .collect::<Vec<_>>()
             .into_pyarray(py),
-    ))
+    )
+}
+
+/// Guided ratio matches (`gtslam_place::guided_ratio_matches`): each query descriptor among
+/// the train descriptors whose floor point (`train_points`, already predicted into the query
+/// frame) lies within `radius` [m] of its own; kept when at most `max_distance` bits away and,
+/// with two or more candidates, `best < ratio * second`. Query order; releases the GIL.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)] // the kernel's arguments, one each
+fn match_guided<'py>(
+    py: Python<'py>,
+    query: &Bound<'py, PyAny>,
+    query_points: &Bound<'py, PyAny>,
+    train: &Bound<'py, PyAny>,
+    train_points: &Bound<'py, PyAny>,
+    radius: f64,
+    ratio: f64,
+    max_distance: u32,
+) -> PyResult<MatchArrays<'py>> {
+    if !(0.0..=1.0).contains(&ratio) {
+        return Err(PyValueError::new_err(format!(
+            "ratio must be in [0, 1], got {ratio}"
+        )));
+    }
+    if !(radius.is_finite() && radius > 0.0) {
+        return Err(PyValueError::new_err(format!(
+            "radius must be positive and finite, got {radius}"
+        )));
+    }
+    let query = descriptors(query, "query")?;
+    let train = descriptors(train, "train")?;
+    let as_points = |obj: &Bound<'py, PyAny>, name: &str, rows: usize| -> PyResult<Vec<Point>> {
+        let points = convert::points(obj, name)?;
+        if points.len() != rows {
+            return Err(PyValueError::new_err(format!(
+                "{name} must hold one point per descriptor: {} points, {rows} descriptors",
+                points.len()
+            )));
+        }
+        Ok(points.iter().map(|p| [p.x, p.y]).collect())
+    };
+    let query_points = as_points(query_points, "query_points", query.len())?;
+    let train_points = as_points(train_points, "train_points", train.len())?;
+    if u32::try_from(query.len().max(train.len())).is_err() {
+        return Err(PyValueError::new_err(format!(
+            "at most {} descriptors per set",
+            u32::MAX
+        )));
+    }
+    let kept = py.detach(|| {
+        guided_ratio_matches(
+            &query,
+            &query_points,
+            &train,
+            &train_points,
+            radius,
+            ratio,
+            max_distance,
+        )
+    });
+    Ok(match_arrays(py, &kept))
 }
 
 /// Adds this module's functions and classes to `_core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(match_ratio, m)?)?;
+    m.add_function(wrap_pyfunction!(match_guided, m)?)?;
     m.add("FormatError", m.py().get_type::<FormatError>())?;
     m.add_class::<PyVocabulary>()?;
     m.add_class::<PyPlaceDatabase>()?;
