@@ -152,16 +152,38 @@ class GroundConfig:
 
 @dataclass(frozen=True, slots=True)
 class MatcherConfig:
-    """Descriptor matching (docs/method.md §3): Lowe ratio (``d1 < ratio * d2``) and the matcher."""
+    """Descriptor matching (docs/method.md §3): Lowe ratio (``d1 < ratio * d2``) and the matcher.
+
+    With ``guided`` (and the checks on, docs/method.md §15) a fit first matches only near a
+    prediction: a motion prior whose spread at the motion gate is at most
+    ``guided_prior_radius_m``, else the clear fit of ``guided_sample`` of the query's features
+    matched exhaustively. Train points predicted within ``guided_radius_m`` (or the prior's
+    spread) of a query point are its candidates, at most ``guided_max_distance`` bits away. A
+    loop candidate within ``guided_neighbours`` frames of the previous frame's accepted loop is
+    guided by the graph's poses instead (0: never). A guided fit that fails a check is matched
+    exhaustively again.
+    """
 
     ratio: float = 0.5
     method: Literal["bruteforce", "flann"] = "bruteforce"
+    guided: bool = True
+    guided_radius_m: float = 0.01
+    guided_prior_radius_m: float = 0.05
+    guided_sample: int = 200
+    guided_max_distance: int = 64
+    guided_neighbours: int = 5
 
     def __post_init__(self) -> None:
         _number("matcher.ratio", self.ratio, 0.0, strict=False)
         if self.ratio > 1.0:
             raise _fail("matcher.ratio", "must be <= 1", self.ratio)
         _choice("matcher.method", self.method, ("bruteforce", "flann"))
+        _flag("matcher.guided", self.guided)
+        _number("matcher.guided_radius_m", self.guided_radius_m, 0.0)
+        _number("matcher.guided_prior_radius_m", self.guided_prior_radius_m, 0.0, strict=False)
+        _integer("matcher.guided_sample", self.guided_sample, 2, 2**31 - 1, "a feature count")
+        _integer("matcher.guided_max_distance", self.guided_max_distance, 0, 256, "bits")
+        _integer("matcher.guided_neighbours", self.guided_neighbours, 0, 2**31 - 1, "frames")
 
 
 @dataclass(frozen=True, slots=True)
@@ -571,6 +593,7 @@ class Config:
             session=SessionConfig(cross_session_odometry=True, live_sessions=None),
             checks=ChecksConfig(enabled=False),
             wheel=WheelConfig(enabled=False),
+            matcher=MatcherConfig(guided=False),
         )
 
     @classmethod

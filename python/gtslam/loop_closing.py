@@ -21,7 +21,7 @@ from gtslam.mapstate import MapState
 from gtslam.place import BowVector
 from gtslam.records import MAP_GRAPH, LoopRecord, Reason, StageTimes
 from gtslam.registration import Registrar
-from gtslam.se2 import as_array, inverse, pose2, transform_points
+from gtslam.se2 import as_array, between, inverse, pose2, transform_points
 
 __all__ = ["LoopCloser", "covariance_gate"]
 
@@ -51,6 +51,8 @@ class LoopCloser:
         self._config = config
         self._footprint = footprint
         self._registrar = registrar
+        #: The frame and candidate of the latest accepted loop (guides the next frame's).
+        self._latest: tuple[int, int] | None = None
 
     def close(
         self, state: MapState, frame: int, vector: BowVector, kld: float, times: StageTimes
@@ -89,6 +91,8 @@ class LoopCloser:
                 break
             verified += 1
             record = self._verify(state, frame, candidate, score, kld, times)
+            if record.reason == "accepted":
+                self._latest = (frame, candidate)
             accepted += record.reason == "accepted"  # links do not end the search
             state.loops.append(record)
 
@@ -110,7 +114,8 @@ class LoopCloser:
         joined = state.part[candidate] == state.part[frame]
         if joined and config.policy.overlap_gate and not self._overlapping(state, frame, candidate):
             return LoopRecord.rejected(*where, "no-overlap")
-        fit = self._registrar.register(state.view(frame), state.view(candidate), times)
+        guess = self._guess(state, frame, candidate)
+        fit = self._registrar.register(state.view(frame), state.view(candidate), times, guess=guess)
         if fit.estimate is None:
             return LoopRecord.rejected(*where, fit.reason, fit.matches)
         estimate = fit.estimate
@@ -136,6 +141,28 @@ class LoopCloser:
             accepted,
             reason,
         )
+
+    def _guess(
+        self, state: MapState, frame: int, candidate: int
+    ) -> tuple[float, float, float] | None:
+        """``frame_from_candidate`` from the graph when the previous frame closed a loop to a
+        frame at most ``matcher.guided_neighbours`` frames from ``candidate`` and the four lie
+        in one part: that loop has just put both neighbourhoods in place (docs/method.md
+        §15); ``None`` otherwise."""
+        reach = self._config.matcher.guided_neighbours
+        if self._latest is None or reach == 0:
+            return None
+        previous, neighbour = self._latest
+        if previous != frame - 1 or abs(neighbour - candidate) > reach:
+            return None
+        parts = {state.part[key] for key in (previous, neighbour, frame, candidate)}
+        if len(parts) != 1 or state.part[frame] != state.part[previous]:
+            return None
+        graph = state.graph_of(frame)
+        x, y, theta = (
+            float(v) for v in between(as_array(graph.pose(frame)), as_array(graph.pose(candidate)))
+        )
+        return x, y, theta
 
     def _add_factor(self, state: MapState, loop: Link, anchors: bool = True) -> None:
         """The loop factor of ``loop`` in its (one) part's graph: with ``anchors``, an anchor

@@ -276,6 +276,12 @@ def _array(data: bytes, dtype: type[np.generic], shape: tuple[int, ...]) -> NDAr
     return array
 
 
+def _stage_times(text: str) -> StageTimes:
+    """The stored seconds of ``_TIME_FIELDS`` (the guided-match counts are not stored)."""
+    features, match, place, estimate, backend, total = _floats(text, len(_TIME_FIELDS))
+    return StageTimes(features, match, place, estimate, backend, total)
+
+
 def _floats(text: str, count: int) -> tuple[float, ...]:
     values = tuple(float(v) for v in json.loads(text))
     if len(values) != count:
@@ -980,7 +986,7 @@ def _frame_from_row(row: Sequence[Any], ops: list[GraphOp]) -> StoredFrame:
         int(index),
         odometry,
         math.nan if kld is None else float(kld),
-        StageTimes(**dict(zip(_TIME_FIELDS, _floats(times, 6), strict=True))),
+        _stage_times(times),
         source,
         verdict["reason"],
         int(verdict["inliers"]),

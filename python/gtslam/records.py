@@ -76,7 +76,9 @@ MAP_GRAPH = -1
 
 @dataclass(slots=True)
 class StageTimes:
-    """Seconds spent on one frame per stage; ``total_s`` is all the work of the frame."""
+    """Seconds spent on one frame per stage; ``total_s`` is all the work of the frame. Also
+    the frame's ``guided`` matches (docs/method.md §15) and how many of their fits failed and
+    were matched exhaustively again (``guided_fallbacks``)."""
 
     features_s: float = 0.0
     match_s: float = 0.0
@@ -84,6 +86,8 @@ class StageTimes:
     estimate_s: float = 0.0
     backend_s: float = 0.0
     total_s: float = 0.0
+    guided: int = 0
+    guided_fallbacks: int = 0
 
 
 @dataclass(frozen=True, slots=True)

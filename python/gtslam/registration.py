@@ -24,7 +24,7 @@ from gtslam.config import Config, EstimatorConfig
 from gtslam.errors import EstimationError
 from gtslam.estimate import RobustEstimate, estimate_transform
 from gtslam.features import Features
-from gtslam.matching import match_features
+from gtslam.matching import Matches, match_features, match_guided
 from gtslam.photometric import Thumbnail, photometric_agreement
 from gtslam.records import Reason, StageTimes
 from gtslam.se2 import between, transform_points
@@ -94,6 +94,7 @@ class Registrar:
     def __init__(self, config: Config, camera: Camera) -> None:
         self._config = config
         self._camera = camera
+        self._lever = float(np.linalg.norm(camera.footprint(), axis=1).max())
 
     def register(
         self,
@@ -103,6 +104,7 @@ class Registrar:
         motion: MotionPrior | None = None,
         skip: bool = False,
         loose: bool = False,
+        guess: tuple[float, float, float] | None = None,
     ) -> Registration:
         """Match ``query`` to ``train``, estimate ``query_from_train`` and judge the fit: too
         few matches (``"few-matches"``), a degenerate fit or covariance
@@ -111,15 +113,18 @@ class Registrar:
         ``checks.strict_min_ncc`` for a ``skip``: an odometry step over an unverified frame).
         With ``loose`` (odometry), when the ratio test leaves too few matches or too little
         support, the frames are matched again at ``checks.loose_ratio``, and a fit from those
-        matches must agree photometrically as an ambiguous fit must. Matching and estimation
-        time go to ``times``, the checks' to ``times.estimate_s``."""
+        matches must agree photometrically as an ambiguous fit must. ``guess``, a close
+        ``query_from_train`` known already (a loop next to the previous frame's), guides the
+        matches as a tight prior would, without a motion gate. Matching and estimation time go
+        to ``times``, the checks' to ``times.estimate_s``."""
         config = self._config
         checks = config.checks
-        verdict = self._register(query, train, times, config.matcher.ratio, motion, skip, False)
+        ratio = config.matcher.ratio
+        verdict = self._register(query, train, times, ratio, motion, skip, False, guess)
         loose = loose and checks.enabled and checks.loose_ratio > config.matcher.ratio
         if verdict.usable or not loose or verdict.reason not in ("few-matches", "support"):
             return verdict
-        second = self._register(query, train, times, checks.loose_ratio, motion, skip, True)
+        second = self._register(query, train, times, checks.loose_ratio, motion, skip, True, guess)
         return second if second.usable else verdict
 
     def _register(
@@ -131,13 +136,112 @@ class Registrar:
         motion: MotionPrior | None,
         skip: bool,
         contested: bool,
+        guess: tuple[float, float, float] | None,
     ) -> Registration:
         """:meth:`register` with matches at the ratio test's ``ratio``; ``contested`` holds
         every fit to the ambiguous fits' photometric bar."""
-        config = self._config
+        prediction = self._prediction(query, train, times, ratio, motion, guess)
+        if prediction is not None:
+            pose, rival, radius = prediction
+            tick = perf_counter()
+            guided = match_guided(
+                query.features,
+                train.features,
+                pose,
+                radius,
+                ratio,
+                self._config.matcher.guided_max_distance,
+            )
+            times.match_s += perf_counter() - tick
+            times.guided += 1
+            verdict = self._judge(query, train, times, guided, motion, skip, contested, rival)
+            if verdict.usable:
+                return verdict
+            times.guided_fallbacks += 1
         tick = perf_counter()
-        matches = match_features(query.features, train.features, ratio, config.matcher.method)
+        matches = match_features(query.features, train.features, ratio, self._config.matcher.method)
         times.match_s += perf_counter() - tick
+        return self._judge(query, train, times, matches, motion, skip, contested)
+
+    def _prior_spread(self, motion: MotionPrior) -> float | None:
+        """How far a floor point may lie from where ``motion`` puts it, at the motion gate
+        (``checks.max_motion_mahalanobis`` sigmas over the camera's footprint); ``None`` when
+        that exceeds ``matcher.guided_prior_radius_m``: too loose a prior to guide by."""
+        gate = self._config.checks.max_motion_mahalanobis
+        sx, sy, st = motion.sigmas
+        spread = gate * (math.hypot(sx, sy) + st * self._lever)
+        return spread if spread <= self._config.matcher.guided_prior_radius_m else None
+
+    def _prediction(
+        self,
+        query: View,
+        train: View,
+        times: StageTimes,
+        ratio: float,
+        motion: MotionPrior | None,
+        guess: tuple[float, float, float] | None,
+    ) -> tuple[tuple[float, float, float], float, float] | None:
+        """Where guided matching looks (``query_from_train``), the share of a rival motion seen
+        there and the search radius: the caller's ``guess`` or a tight ``motion`` prior (no
+        rival seen; the radius at least the prior's spread), else the fit of a sample of the
+        query's features matched against all of the train's when it is well supported and
+        its runner-up has less than ``checks.ambiguous_runner_up_ratio`` of its inliers;
+        ``None``: match exhaustively (guiding off, the checks off, or no clear prediction).
+        Guided matches see no rival far from the prediction: the sample's runner-up stands in
+        for it in the checks."""
+        config = self._config
+        matcher, checks = config.matcher, config.checks
+        if not (matcher.guided and checks.enabled) or matcher.method != "bruteforce":
+            return None
+        radius = matcher.guided_radius_m
+        if guess is not None:
+            return guess, 0.0, radius
+        if motion is not None and (spread := self._prior_spread(motion)) is not None:
+            return motion.pose, 0.0, max(radius, spread)
+        rows = len(query.features)
+        if rows <= matcher.guided_sample or len(train.features) < 2:
+            return None
+        tick = perf_counter()
+        sample = np.linspace(0, rows - 1, matcher.guided_sample).astype(np.intp)
+        descriptors = query.features.descriptors[sample]
+        matches = match_features(descriptors, train.features, ratio)
+        times.match_s += perf_counter() - tick
+        if len(matches) < max(config.loop.min_matches, checks.min_inliers):
+            return None
+        tick = perf_counter()
+        try:
+            coarse = robust_fit(
+                query.features.points_m[sample[matches.query_idx]],
+                train.features.points_m[matches.train_idx],
+                config.estimator,
+                checks.runner_up_search,
+            )
+        except EstimationError:
+            return None
+        finally:
+            times.estimate_s += perf_counter() - tick
+        if coarse.inliers < checks.min_inliers:
+            return None
+        rival = coarse.runner_up_inliers / coarse.inliers
+        if rival >= checks.ambiguous_runner_up_ratio:
+            return None
+        x, y, theta = (float(v) for v in coarse.pose)
+        return (x, y, theta), rival, radius
+
+    def _judge(
+        self,
+        query: View,
+        train: View,
+        times: StageTimes,
+        matches: Matches,
+        motion: MotionPrior | None,
+        skip: bool,
+        contested: bool,
+        rival: float = 0.0,
+    ) -> Registration:
+        """Estimate and check the fit of ``matches``; ``rival``, the share of a rival motion
+        seen before guided matching (the checks take the larger of it and the fit's)."""
+        config = self._config
         count = len(matches)
         if count < config.loop.min_matches:
             return Registration(count, None, "few-matches")
@@ -151,7 +255,7 @@ class Registrar:
                 reason: Reason = "accepted" if usable else "estimation-failed"
                 return Registration(count, estimate if usable else None, reason, estimate.inliers)
             return self._hypotheses(
-                query, train, points_query, points_train, motion, skip, contested
+                query, train, points_query, points_train, motion, skip, contested, rival
             )
         except EstimationError:
             return Registration(count, None, "estimation-failed")
@@ -167,6 +271,7 @@ class Registrar:
         motion: MotionPrior | None,
         skip: bool,
         contested: bool,
+        rival: float,
     ) -> Registration:
         """Fit and check up to ``checks.hypotheses`` motions: when a fit fails a check other
         than support, the next is fitted to the matches it does not explain (on a floor that
@@ -184,7 +289,14 @@ class Registrar:
                 verdict = Registration(count, None, "estimation-failed", estimate.inliers)
                 return first or verdict
             reason, ncc = self._check(
-                query, train, estimate, len(points_query), motion, skip, contested or attempt > 0
+                query,
+                train,
+                estimate,
+                len(points_query),
+                motion,
+                skip,
+                contested or attempt > 0,
+                rival,
             )
             if reason in ("accepted", "slip"):
                 return Registration(count, estimate, reason, estimate.inliers, ncc)
@@ -210,6 +322,7 @@ class Registrar:
         motion: MotionPrior | None,
         skip: bool,
         contested: bool,
+        rival: float = 0.0,
     ) -> tuple[Reason, float]:
         """The first check ``estimate`` fails (``"accepted"`` if none, ``"slip"`` if it passed
         against the motion prior's fallback only) and its NCC; ``contested``: a
@@ -217,7 +330,8 @@ class Registrar:
         has more than ``max_runner_up_ratio`` of its inliers is ambiguous unless the images
         agree at ``strict_min_ncc``: geometry cannot choose between the two, the pixels can. A
         *clear* fit (no distinct runner-up, ``clear_inlier_fraction`` of the matches explained,
-        neither a skip nor contested) needs no photometric check."""
+        neither a skip nor contested) needs no photometric check. ``rival``: the share of a rival
+        motion seen before guided matching, which stands in for the runner-up when larger."""
         checks = self._config.checks
         inliers = estimate.inliers
         if inliers < checks.min_inliers or inliers < checks.min_inlier_fraction * matches:
@@ -230,6 +344,7 @@ class Registrar:
             passed, skip = "slip", True  # the wheels disagree: the pixels must agree strictly
         clear = (
             estimate.runner_up_inliers == 0
+            and rival == 0.0
             and inliers >= checks.clear_inlier_fraction * matches
             and not (skip or contested)
         )
@@ -244,7 +359,7 @@ class Registrar:
                 self._camera,
                 detail_sigma_px=checks.ncc_detail_px,
             ).ncc
-        runner_up = estimate.runner_up_inliers / inliers
+        runner_up = max(estimate.runner_up_inliers / inliers, rival)
         if runner_up > checks.max_runner_up_ratio and not ncc >= checks.strict_min_ncc:
             return "ambiguous", ncc
         needed = checks.min_ncc
