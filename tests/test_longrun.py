@@ -85,6 +85,10 @@ def test_targets_on_a_constructed_run() -> None:
     assert targets["orb_floor"]["value"] == pytest.approx(np.median(total) / 0.008)
     assert targets["orb_work"]["value"] == pytest.approx(1.5 * np.median(total) / (1.2 * 0.008))
     assert not targets["orb_work"]["met"]
+    assert targets["orb_wall"]["value"] == targets["orb_floor"]["value"]
+    assert not targets["orb_wall"]["met"]  # 1.1 is stricter than issue 7's 1.5
+    assert targets["match_share"]["value"] == 0.0  # no matching time in these samples
+    assert targets["match_share"]["met"]
 
 
 def test_run_long_measures_every_frame() -> None:
@@ -135,6 +139,8 @@ def test_bench_command_writes_its_outputs(tmp_path: Path) -> None:
         "flat_cost",
         "orb_floor",
         "orb_work",
+        "orb_wall",
+        "match_share",
         "memory_per_frame_kb",
         "accuracy_growth",
         "paper_overhead",

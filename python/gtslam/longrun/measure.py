@@ -57,7 +57,8 @@ class FrameSample:
     worker thread in the previous window, except for a session's first frame), the bare ORB
     seconds on the same image (NaN when not sampled), the resident memory after it, and the
     *work*: ``work_s`` the CPU time of all the process's threads over the same span as
-    ``total_s``, ``orb_work_s`` the bare ORB's (OpenCV may use more than one thread)."""
+    ``total_s``, ``orb_work_s`` the bare ORB's (OpenCV may use more than one thread); the
+    frame's ``guided`` matches and ``guided_fallbacks`` (:class:`~gtslam.records.StageTimes`)."""
 
     frame: int
     session: int
@@ -71,6 +72,8 @@ class FrameSample:
     rss_bytes: int
     work_s: float = math.nan
     orb_work_s: float = math.nan
+    guided: int = 0
+    guided_fallbacks: int = 0
 
 
 #: The stage columns of :class:`FrameSample`, in pipeline order.
@@ -175,6 +178,8 @@ def _sample(
         _rss_bytes(),
         work_s,
         orb[1],
+        t.guided,
+        t.guided_fallbacks,
     )
 
 

@@ -48,7 +48,9 @@ def markdown(document: dict[str, Any]) -> str:
             f"{frame['median']:.1f} ms, p95 {frame['p95']:.1f} ms, max {frame['max']:.0f} ms; "
             f"bare ORB {run['orb_median_ms']:.1f} ms; work (CPU time of all threads) per frame "
             f"{run['work_median_ms']:.1f} ms against the bare ORB's {run['orb_work_median_ms']:.1f}"
-            f" ms; peak memory {run['peak_rss_mb']:.0f} MB; "
+            f" ms; matching {run['stage_median_ms']['match']:.1f} ms "
+            f"({run['guided']} guided matches, {run['guided_fallbacks']} matched exhaustively "
+            f"again); peak memory {run['peak_rss_mb']:.0f} MB; "
             f"position RMSE {1e3 * run['position_rmse_m']:.2f} mm "
             f"({run['loops_accepted']} loop closures).",
         ]

@@ -1,4 +1,4 @@
-"""The long-run benchmark's numbers: windows of frame index, and the issue-7 targets.
+"""The long-run benchmark's numbers: windows of frame index, and the targets of issues 7 and 24.
 
 Every target is a ratio of two quantities measured in the same run, so machine load that slows
 the whole run cancels out (mostly: a load spike inside one window does not).
@@ -33,6 +33,8 @@ TARGETS: dict[str, tuple[str, float, str]] = {
         1.3,
         "max",
     ),
+    "orb_wall": ("median frame time / median bare ORB time, issue 24's bound", 1.1, "max"),
+    "match_share": ("median matching time / median bare ORB time", 0.08, "max"),
     "memory_per_frame_kb": (
         "resident memory growth per frame [KB] after the first 10 %",
         100,
@@ -114,6 +116,7 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
     sessions = sorted(long.truth)
     quarter = max(len(sessions) // 4, 1)
     first, last = sessions[:quarter], sessions[-quarter:]
+    orb = float(np.nanmedian(_column(samples, "orb_s")))
 
     def pooled(keys: list[int]) -> float:
         return position_rmse_m(
@@ -122,10 +125,10 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
 
     return {
         "flat_cost": _target("flat_cost", float(np.median(late) / np.median(early))),
-        "orb_floor": _target(
-            "orb_floor", float(np.median(total) / np.nanmedian(_column(samples, "orb_s")))
-        ),
+        "orb_floor": _target("orb_floor", float(np.median(total) / orb)),
         "orb_work": _target("orb_work", _work_ratio(samples)),
+        "orb_wall": _target("orb_wall", float(np.median(total) / orb)),
+        "match_share": _target("match_share", float(np.median(_column(samples, "match_s")) / orb)),
         "memory_per_frame_kb": _target("memory_per_frame_kb", slope / 1e3),
         "accuracy_growth": _target("accuracy_growth", _ratio(pooled(last), pooled(first))),
     }
@@ -155,6 +158,8 @@ def _profile_summary(run: ProfileRun, truth: Poses) -> dict[str, Any]:
         "overhead_ms": overhead_s(samples) * 1e3,
         "overhead_last_10pct_ms": overhead_s(tail) * 1e3,
         "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
+        "guided": int(_column(samples, "guided").sum()),
+        "guided_fallbacks": int(_column(samples, "guided_fallbacks").sum()),
         "position_rmse_m": position_rmse_m(run.snapshots, truth),
         "final_position_rmse_m": position_rmse_m(run.final, truth),
         "loops_accepted": run.loops_accepted,
@@ -185,6 +190,8 @@ def summarise(
             "work_median_ms": _median_ms(_column(samples, "work_s")),
             "orb_work_median_ms": _median_ms(_column(samples, "orb_work_s")),
             "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
+            "guided": int(_column(samples, "guided").sum()),
+            "guided_fallbacks": int(_column(samples, "guided_fallbacks").sum()),
             "peak_rss_mb": long.peak_rss_bytes / 2**20,
             "position_rmse_m": position_rmse_m(run.snapshots, long.truth),
             "final_position_rmse_m": position_rmse_m(run.final, long.truth),
