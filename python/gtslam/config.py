@@ -158,7 +158,8 @@ class MatcherConfig:
     prediction: a motion prior whose spread at the motion gate is at most
     ``guided_prior_radius_m``, else the clear fit of ``guided_sample`` of the query's features
     matched exhaustively. Train points predicted within ``guided_radius_m`` (or the prior's
-    spread) of a query point are its candidates, at most ``guided_max_distance`` bits away. A
+    spread) of a query point are its candidates, at most ``guided_max_distance`` bits away
+    (after a sample, at most as far as the sample's farthest exhaustive match). A
     loop candidate within ``guided_neighbours`` frames of the previous frame's accepted loop is
     guided by the graph's poses instead (0: never). A guided fit that fails a check is matched
     exhaustively again.

@@ -89,11 +89,18 @@ class Registrar:
         The matcher, estimator, loop-gate and check settings.
     camera : Camera
         The camera of every frame (the photometric check's homography).
+    guided : bool
+        Whether to match near a prediction first when ``config.matcher.guided`` (docs/method.md
+        §15); localisation does not, since on a floor that repeats a sampled fit of a place
+        the map never saw can lock onto a look-alike that guided matches then confirm.
     """
 
-    def __init__(self, config: Config, camera: Camera) -> None:
+    def __init__(self, config: Config, camera: Camera, guided: bool = True) -> None:
         self._config = config
         self._camera = camera
+        self._guided = guided and config.matcher.guided
+        #: The distance limit of the latest sample, for guesses (which have no sample).
+        self._limit = config.matcher.guided_max_distance
         self._lever = float(np.linalg.norm(camera.footprint(), axis=1).max())
 
     def register(
@@ -142,16 +149,9 @@ class Registrar:
         every fit to the ambiguous fits' photometric bar."""
         prediction = self._prediction(query, train, times, ratio, motion, guess)
         if prediction is not None:
-            pose, rival, radius = prediction
+            pose, rival, radius, limit = prediction
             tick = perf_counter()
-            guided = match_guided(
-                query.features,
-                train.features,
-                pose,
-                radius,
-                ratio,
-                self._config.matcher.guided_max_distance,
-            )
+            guided = match_guided(query.features, train.features, pose, radius, ratio, limit)
             times.match_s += perf_counter() - tick
             times.guided += 1
             verdict = self._judge(query, train, times, guided, motion, skip, contested, rival)
@@ -180,7 +180,7 @@ class Registrar:
         ratio: float,
         motion: MotionPrior | None,
         guess: tuple[float, float, float] | None,
-    ) -> tuple[tuple[float, float, float], float, float] | None:
+    ) -> tuple[tuple[float, float, float], float, float, int] | None:
         """Where guided matching looks (``query_from_train``), the share of a rival motion seen
         there and the search radius: the caller's ``guess`` or a tight ``motion`` prior (no
         rival seen; the radius at least the prior's spread), else the fit of a sample of the
@@ -191,13 +191,13 @@ class Registrar:
         for it in the checks."""
         config = self._config
         matcher, checks = config.matcher, config.checks
-        if not (matcher.guided and checks.enabled) or matcher.method != "bruteforce":
+        if not (self._guided and checks.enabled) or matcher.method != "bruteforce":
             return None
-        radius = matcher.guided_radius_m
+        radius, limit = matcher.guided_radius_m, matcher.guided_max_distance
         if guess is not None:
-            return guess, 0.0, radius
+            return guess, 0.0, radius, self._limit
         if motion is not None and (spread := self._prior_spread(motion)) is not None:
-            return motion.pose, 0.0, max(radius, spread)
+            return motion.pose, 0.0, max(radius, spread), limit
         rows = len(query.features)
         if rows <= matcher.guided_sample or len(train.features) < 2:
             return None
@@ -226,7 +226,9 @@ class Registrar:
         if rival >= checks.ambiguous_runner_up_ratio:
             return None
         x, y, theta = (float(v) for v in coarse.pose)
-        return (x, y, theta), rival, radius
+        # No guided match farther than the farthest the ratio test let through in the sample.
+        self._limit = min(limit, int(matches.distances.max()))
+        return (x, y, theta), rival, radius, self._limit
 
     def _judge(
         self,
