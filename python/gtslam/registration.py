@@ -182,13 +182,14 @@ class Registrar:
         guess: tuple[float, float, float] | None,
     ) -> tuple[tuple[float, float, float], float, float, int] | None:
         """Where guided matching looks (``query_from_train``), the share of a rival motion seen
-        there and the search radius: the caller's ``guess`` or a tight ``motion`` prior (no
-        rival seen; the radius at least the prior's spread), else the fit of a sample of the
-        query's features matched against all of the train's when it is well supported and
-        its runner-up has less than ``checks.ambiguous_runner_up_ratio`` of its inliers;
-        ``None``: match exhaustively (guiding off, the checks off, or no clear prediction).
-        Guided matches see no rival far from the prediction: the sample's runner-up stands in
-        for it in the checks."""
+        there, the search radius and the distance limit (docs/method.md §15): the caller's
+        ``guess`` or a tight ``motion`` prior (no rival seen; the radius at least the prior's
+        spread), else the fit of a sample of the query's features matched against all of the
+        train's when it is well supported and its runner-up has less than
+        ``checks.ambiguous_runner_up_ratio`` of its inliers (the limit then at most the
+        sample's farthest match); ``None``: match exhaustively (guiding off, the checks off,
+        or no clear prediction). Guided matches see no rival far from the prediction: the
+        sample's runner-up stands in for it in the checks."""
         config = self._config
         matcher, checks = config.matcher, config.checks
         if not (self._guided and checks.enabled) or matcher.method != "bruteforce":
