@@ -28,7 +28,7 @@ fn within_reach(p: &Point) -> bool {
     p[0].abs() <= FARTHEST && p[1].abs() <= FARTHEST // false for NaN
 }
 
-/// Train rows by cell of a uniform grid over their finite points, in compressed rows: cell
+/// Train rows by cell of a uniform grid over their points in reach, in compressed rows: cell
 /// `c` holds `rows[start[c]..start[c + 1]]`, in increasing train order.
 struct Grid {
     side: f64,
@@ -41,13 +41,9 @@ struct Grid {
 
 impl Grid {
     fn new(points: &[Point], radius: f64) -> Self {
-        let finite = || {
-            points
-                .iter()
-                .filter(|p| p[0].is_finite() && p[1].is_finite())
-        };
+        let reachable = || points.iter().filter(|p| within_reach(p));
         let (mut low, mut high) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
-        for p in finite() {
+        for p in reachable() {
             for axis in 0..2 {
                 low[axis] = low[axis].min(p[axis]);
                 high[axis] = high[axis].max(p[axis]);
@@ -83,7 +79,7 @@ impl Grid {
         let count = usize::try_from(width * height).unwrap_or(0);
         let mut start = vec![0u32; count + 1];
         let cell = |p: &Point| grid.cell(p).map(|(x, y)| (y * width + x) as usize);
-        for p in finite() {
+        for p in reachable() {
             if let Some(c) = cell(p) {
                 start[c + 1] += 1;
             }
@@ -335,6 +331,11 @@ mod tests {
         assert!(guided_ratio_matches(&one, &[[0.0, 0.0]], &one, &far, 0.01, 1.0, 256).is_empty());
         let huge = [[1e300, 0.0]];
         assert!(guided_ratio_matches(&one, &huge, &one, &huge, 0.01, 1.0, 256).is_empty());
+        // Points out of reach do not stretch the grid: the one in reach still matches.
+        let three = descriptors(&[7u8; 96]);
+        let spread = [[-1e308, 0.0], [1e308, 0.0], [0.0, 0.0]];
+        let kept = guided_ratio_matches(&one, &[[0.0, 0.0]], &three, &spread, 0.01, 1.0, 256);
+        assert_eq!(kept.iter().map(|m| m.train).collect::<Vec<_>>(), vec![2]);
     }
 
     #[test]
