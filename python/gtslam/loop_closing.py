@@ -155,8 +155,7 @@ class LoopCloser:
         previous, neighbour = self._latest
         if previous != frame - 1 or abs(neighbour - candidate) > reach:
             return None
-        parts = {state.part[key] for key in (previous, neighbour, frame, candidate)}
-        if len(parts) != 1 or state.part[frame] != state.part[previous]:
+        if len({state.part[key] for key in (previous, neighbour, frame, candidate)}) != 1:
             return None
         graph = state.graph_of(frame)
         x, y, theta = (

@@ -411,6 +411,16 @@ impl PyPlaceDatabase {
     }
 }
 
+/// Refuses a Lowe ratio outside [0, 1].
+fn check_ratio(ratio: f64) -> PyResult<()> {
+    if (0.0..=1.0).contains(&ratio) {
+        return Ok(());
+    }
+    Err(PyValueError::new_err(format!(
+        "ratio must be in [0, 1], got {ratio}"
+    )))
+}
+
 /// The arrays of `match_ratio`: query rows, train rows and Hamming distances.
 type MatchArrays<'py> = (
     Bound<'py, PyArray1<i64>>,
@@ -428,11 +438,7 @@ fn match_ratio<'py>(
     train: &Bound<'py, PyAny>,
     ratio: f64,
 ) -> PyResult<MatchArrays<'py>> {
-    if !(0.0..=1.0).contains(&ratio) {
-        return Err(PyValueError::new_err(format!(
-            "ratio must be in [0, 1], got {ratio}"
-        )));
-    }
+    check_ratio(ratio)?;
     let query = descriptors(query, "query")?;
     let train = descriptors(train, "train")?;
     if u32::try_from(query.len()).is_err() {
@@ -485,11 +491,7 @@ fn match_guided<'py>(
     ratio: f64,
     max_distance: u32,
 ) -> PyResult<MatchArrays<'py>> {
-    if !(0.0..=1.0).contains(&ratio) {
-        return Err(PyValueError::new_err(format!(
-            "ratio must be in [0, 1], got {ratio}"
-        )));
-    }
+    check_ratio(ratio)?;
     if !(radius.is_finite() && radius > 0.0) {
         return Err(PyValueError::new_err(format!(
             "radius must be positive and finite, got {radius}"

@@ -117,6 +117,7 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
     quarter = max(len(sessions) // 4, 1)
     first, last = sessions[:quarter], sessions[-quarter:]
     orb = float(np.nanmedian(_column(samples, "orb_s")))
+    wall = float(np.median(total) / orb)
 
     def pooled(keys: list[int]) -> float:
         return position_rmse_m(
@@ -125,9 +126,9 @@ def _long_targets(long: LongRun) -> dict[str, Any]:
 
     return {
         "flat_cost": _target("flat_cost", float(np.median(late) / np.median(early))),
-        "orb_floor": _target("orb_floor", float(np.median(total) / orb)),
+        "orb_floor": _target("orb_floor", wall),
         "orb_work": _target("orb_work", _work_ratio(samples)),
-        "orb_wall": _target("orb_wall", float(np.median(total) / orb)),
+        "orb_wall": _target("orb_wall", wall),  # the same ratio, issue 24's tighter bound
         "match_share": _target("match_share", float(np.median(_column(samples, "match_s")) / orb)),
         "memory_per_frame_kb": _target("memory_per_frame_kb", slope / 1e3),
         "accuracy_growth": _target("accuracy_growth", _ratio(pooled(last), pooled(first))),
@@ -141,6 +142,15 @@ def _work_ratio(samples: Sequence[FrameSample]) -> float:
     if not (np.isfinite(work).any() and np.isfinite(orb).any()):
         return float("nan")
     return float(np.nanmedian(work) / np.nanmedian(orb))
+
+
+def _matching(samples: Sequence[FrameSample]) -> dict[str, Any]:
+    """Each stage's median [ms] and the guided matches and their fallbacks in total."""
+    return {
+        "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
+        "guided": int(_column(samples, "guided").sum()),
+        "guided_fallbacks": int(_column(samples, "guided_fallbacks").sum()),
+    }
 
 
 def _ratio(value: float, base: float) -> float:
@@ -157,9 +167,7 @@ def _profile_summary(run: ProfileRun, truth: Poses) -> dict[str, Any]:
         "work_ms": _median_ms(_column(samples, "work_s")),
         "overhead_ms": overhead_s(samples) * 1e3,
         "overhead_last_10pct_ms": overhead_s(tail) * 1e3,
-        "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
-        "guided": int(_column(samples, "guided").sum()),
-        "guided_fallbacks": int(_column(samples, "guided_fallbacks").sum()),
+        **_matching(samples),
         "position_rmse_m": position_rmse_m(run.snapshots, truth),
         "final_position_rmse_m": position_rmse_m(run.final, truth),
         "loops_accepted": run.loops_accepted,
@@ -189,9 +197,7 @@ def summarise(
             "orb_median_ms": _median_ms(_column(samples, "orb_s")),
             "work_median_ms": _median_ms(_column(samples, "work_s")),
             "orb_work_median_ms": _median_ms(_column(samples, "orb_work_s")),
-            "stage_median_ms": {s[:-2]: _median_ms(_column(samples, s)) for s in STAGES},
-            "guided": int(_column(samples, "guided").sum()),
-            "guided_fallbacks": int(_column(samples, "guided_fallbacks").sum()),
+            **_matching(samples),
             "peak_rss_mb": long.peak_rss_bytes / 2**20,
             "position_rmse_m": position_rmse_m(run.snapshots, long.truth),
             "final_position_rmse_m": position_rmse_m(run.final, long.truth),
