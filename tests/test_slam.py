@@ -323,3 +323,39 @@ def test_sessions_freeze_once_the_map_outgrows_live_frames(
     assert anchored == expected
     assert (expected == []) == (live_frames == 250)
     assert 0 < len(expected) < len(older) or live_frames != 20
+
+
+def test_an_observer_sees_every_frame_and_one_that_fails_is_detached(
+    tiny_dataset: Dataset, caplog: pytest.LogCaptureFixture
+) -> None:
+    """The observer (a live view) is shown each inserted frame; one that raises is logged and
+    detached, and the map goes on exactly as without it."""
+
+    class Counting:
+        def __init__(self, fail_at: int | None = None) -> None:
+            self.frames: list[int] = []
+            self.fail_at = fail_at
+
+        def frame_inserted(self, event: object) -> None:
+            frame = event.record.frame  # type: ignore[attr-defined]
+            if frame == self.fail_at:
+                raise RuntimeError("the viewer went away")
+            self.frames.append(frame)
+
+    session = tiny_dataset.sessions[0]
+    seen, failing = Counting(), Counting(fail_at=3)
+    maps = [
+        Slam(Config.default("kld"), tiny_dataset.camera),
+        Slam(Config.default("kld"), tiny_dataset.camera, observer=seen),
+        Slam(Config.default("kld"), tiny_dataset.camera, observer=failing),
+    ]
+    for slam in maps:
+        slam.new_session(session.session)
+        for index, frame in enumerate(session):
+            slam.insert_frame(frame.image(), session.poses()[0] if index == 0 else None)
+    assert seen.frames == list(range(len(session)))
+    assert failing.frames == [0, 1, 2]
+    assert "failed on frame 3 and is detached: RuntimeError: the viewer went away" in caplog.text
+    for slam in maps[1:]:
+        np.testing.assert_array_equal(slam.poses()[0], maps[0].poses()[0])
+        assert len(slam.frames()) == len(session)

@@ -13,18 +13,20 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+import gtsam
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from gtslam.config import Config
+from gtslam.errors import FrameError
 from gtslam.fragments import agreeing_links
 from gtslam.loop_closing import covariance_gate
 from gtslam.mapstate import MapState
 from gtslam.records import Observation, StageTimes
 from gtslam.registration import MotionPrior, Registrar, View
-from gtslam.se2 import between, compose, inverse
+from gtslam.se2 import as_array, between, compose, inverse, pose2
 
-__all__ = ["Localization", "Localizer"]
+__all__ = ["Localization", "Localizer", "localization_inputs"]
 
 #: How many times ``loop.max_candidates`` a global call verifies at most (measured on `small`:
 #: 3 left a third of the frames that register with some map frame without a candidate that
@@ -35,6 +37,22 @@ _TRACKED_CANDIDATES = 5
 #: The best place-recognition candidates of a global call followed by their nearest frames.
 _EXPANDED = 5
 _NEIGHBOURS = 2
+
+
+def localization_inputs(
+    prior: ArrayLike | gtsam.Pose2 | None, wheel_odometry: ArrayLike | gtsam.Pose2 | None
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
+    """:meth:`gtslam.Slam.localize`'s ``prior`` and ``wheel_odometry`` as pose arrays (each
+    ``None`` when not given); :class:`FrameError` for one that is not a valid pose, or wheel
+    odometry without a prior."""
+    try:
+        start = None if prior is None else as_array(pose2(prior))
+        wheel = None if wheel_odometry is None else as_array(pose2(wheel_odometry))
+    except ValueError as error:
+        raise FrameError(str(error)) from error
+    if wheel is not None and start is None:
+        raise FrameError("wheel_odometry is the motion since a prior: pass the prior too")
+    return start, wheel
 
 
 @dataclass(frozen=True, slots=True, eq=False)

@@ -21,8 +21,16 @@ from gtslam.graph import PoseGraph
 from gtslam.photometric import Thumbnail
 from gtslam.place import BowVector
 from gtslam.place_index import PlaceIndex
-from gtslam.records import MAP_GRAPH, FrameRecord, GraphOp, LoopRecord, Observation, StoredFrame
-from gtslam.registration import View
+from gtslam.records import (
+    MAP_GRAPH,
+    FrameEvent,
+    FrameRecord,
+    GraphOp,
+    LoopRecord,
+    Observation,
+    StoredFrame,
+)
+from gtslam.registration import Registration, View, fit_inliers
 from gtslam.se2 import as_array, pose2
 from gtslam.signals import SignalTracker
 
@@ -314,6 +322,37 @@ class MapState:
             track.fragments,
             observation.thumbnail,
             part,
+        )
+
+    def frame_event(
+        self,
+        record: FrameRecord,
+        loops_before: int,
+        observation: Observation,
+        odometry: Registration | None,
+        config: Config,
+    ) -> FrameEvent:
+        """What a :class:`~gtslam.records.MapObserver` is shown of the frame just inserted
+        (``record``), whose loop candidates start at ``loops[loops_before]`` and whose accepted
+        odometry step (``record.odometry_from``'s features to its own) is ``odometry``; its inliers
+        are the matches within ``config.estimator.ransac_threshold_m``."""
+        frame = record.frame
+        inliers = np.empty(0, dtype=np.intp)
+        if odometry is not None:
+            source = self.features[record.odometry_from]
+            threshold = config.estimator.ransac_threshold_m
+            inliers = fit_inliers(odometry, source, observation.features, threshold)[1]
+        pose = as_array(self.graph.pose(frame)) if self.located(frame) else np.full(3, math.nan)
+        return FrameEvent(
+            record,
+            observation.image,
+            observation.features,
+            inliers,
+            tuple(self.loops[loops_before:]),
+            (float(pose[0]), float(pose[1]), float(pose[2])),
+            self.part[frame],
+            tuple(self.fragments),
+            self.poses,
         )
 
     # --- results ----------------------------------------------------------------------------

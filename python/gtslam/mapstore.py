@@ -598,6 +598,20 @@ class MapStore:
             raise
         self._pending.clear()
 
+    def check_made_with(self, config: Config | None, camera: Camera | None) -> None:
+        """Raise :class:`MapError` unless ``config`` and ``camera`` (each when given) equal the
+        map's own: a map is never continued with different settings."""
+        differences = (
+            "" if config is None else self.config.differences(config, "in the map", "given")
+        )
+        if differences:
+            raise MapError(
+                f"{self.path} was made with a different configuration ({differences}); use the "
+                "map's own (Slam.open without config) or start a new map"
+            )
+        if camera is not None and camera != self.camera:
+            raise MapError(f"{self.path} was made with a different camera (K, T_RC or size)")
+
     def check_writable(self) -> None:
         """Raise :class:`MapError` unless frames and sessions may be written: the store is
         read-only, or an earlier write failed."""

@@ -55,7 +55,8 @@ class Observer:
             raise FrameError(str(error)) from error
         counts, gray_png = signal.observe(image_bgr)
         small = self._thumbnails(gray) if self._config.checks.enabled else None
-        return Observation(features, counts, gray_png, perf_counter() - start, self._key, small)
+        seconds = perf_counter() - start
+        return Observation(features, counts, gray_png, seconds, self._key, small, image_bgr)
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
         """``image_bgr``'s observation, or ``image_bgr`` itself when it is one made with this

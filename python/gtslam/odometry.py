@@ -16,7 +16,7 @@ authors' odometry factor crosses the session boundary.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import gtsam
 import numpy as np
@@ -38,7 +38,8 @@ class Step:
     """How a frame joined its session: the odometry ``status``, the ``reason`` of the last fit
     tried with its ``inliers`` and ``matches`` (-1 when none was tried), and the accepted step
     (``source`` frame and ``pose`` of the frame in it; -1 and ``None`` without one); the
-    ``fragment`` of its session the frame belongs to (0 for the session's first)."""
+    ``fragment`` of its session the frame belongs to (0 for the session's first); ``fit``, the
+    accepted step's registration (``source``'s features to the frame's), ``None`` without one."""
 
     status: OdometryStatus
     reason: Reason = "accepted"
@@ -47,6 +48,7 @@ class Step:
     source: int = -1
     pose: tuple[float, float, float] | None = None
     fragment: int = 0
+    fit: Registration | None = field(default=None, compare=False, repr=False)
 
     @property
     def verdict(self) -> tuple[Reason, int, int, int, tuple[float, float, float] | None, int]:
@@ -59,11 +61,12 @@ class Step:
         cls, status: OdometryStatus, fit: Registration, source: int = -1, fragment: int = 0
     ) -> Step:
         """The step of ``fit`` (its pose when it was usable and ``source`` is given)."""
-        pose = None
-        if fit.estimate is not None and source >= 0:
-            x, y, theta = (float(v) for v in fit.estimate.pose)
-            pose = (x, y, theta)
-        return cls(status, fit.reason, fit.inliers, fit.matches, source, pose, fragment)
+        if fit.estimate is None or source < 0:
+            return cls(status, fit.reason, fit.inliers, fit.matches, source, None, fragment)
+        x, y, theta = (float(v) for v in fit.estimate.pose)
+        return cls(
+            status, fit.reason, fit.inliers, fit.matches, source, (x, y, theta), fragment, fit
+        )
 
 
 class Odometry:

@@ -7,6 +7,7 @@ Storage (:mod:`gtslam.mapstore`) depends on this module and never on the session
 
 from __future__ import annotations
 
+import logging
 import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -25,17 +26,20 @@ if TYPE_CHECKING:
 
 __all__ = [
     "MAP_GRAPH",
+    "FrameEvent",
     "FrameInput",
     "FrameRecord",
     "FrameSink",
     "GraphOp",
     "LoopRecord",
+    "MapObserver",
     "Observation",
     "OdometryStatus",
     "OpKind",
     "Reason",
     "StageTimes",
     "StoredFrame",
+    "show_frame",
 ]
 
 #: Odometry outcome of a frame: ``"first"`` (first frame of a session, no odometry),
@@ -184,6 +188,8 @@ class Observation:
     seconds: float
     maker: tuple[object, ...] = field(repr=False)
     thumbnail: Thumbnail | None = None
+    #: The image observed (a reference, not a copy), for a :class:`MapObserver`.
+    image: NDArray[np.uint8] | None = field(default=None, repr=False)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -274,3 +280,57 @@ class FrameSink(Protocol):
     def add_frame(self, frame: StoredFrame) -> None: ...
     def flush(self) -> None: ...
     def close(self) -> None: ...
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class FrameEvent:
+    """What a :class:`MapObserver` is shown of a frame just inserted.
+
+    ``record`` is the frame's :class:`FrameRecord`; ``image`` the image as given (``None``
+    when an :class:`Observation` made without one was inserted); ``features`` its ORB
+    features with their pixel keypoints; ``odometry_inliers`` the rows of ``features`` of the
+    matches that the accepted odometry step explains (one per inlier, so a row matched twice
+    appears twice; empty without a step); ``loops`` the loop candidates
+    verified for it; ``pose`` its estimate now (NaN while it is not on the map); ``part`` the
+    graph it joined (:data:`MAP_GRAPH` or a floating fragment's number) and ``floating`` the
+    numbers of the fragments floating now. ``poses`` returns every session's current
+    estimates (:meth:`gtslam.Slam.poses`), computed only when called.
+    """
+
+    record: FrameRecord
+    image: NDArray[np.uint8] | None
+    features: Features
+    odometry_inliers: NDArray[np.intp]
+    loops: tuple[LoopRecord, ...]
+    pose: tuple[float, float, float]
+    part: int
+    floating: tuple[int, ...]
+    poses: Callable[[], dict[int, NDArray[np.float64]]] = field(repr=False)
+
+
+class MapObserver(Protocol):
+    """Watches a map grow (the ``observer`` of :class:`gtslam.Slam`; a live view is
+    :class:`gtslam.view.RerunObserver`): called on the inserting thread after each frame, so
+    it must not call back into the :class:`~gtslam.Slam` other than through the event."""
+
+    def frame_inserted(self, event: FrameEvent) -> None:
+        """Take in one inserted frame."""
+        ...
+
+
+def show_frame(observer: MapObserver, event: FrameEvent) -> MapObserver | None:
+    """Show ``event`` to ``observer``; returns the observer, or ``None`` when it raised (the
+    error is logged and the map goes on without it: a live view that fails, e.g. a viewer
+    closed under it, never stops the mapping or loses a frame)."""
+    try:
+        observer.frame_inserted(event)
+    except Exception as error:  # whatever a view raises, the map goes on
+        logging.getLogger("gtslam").warning(
+            "the map observer %r failed on frame %d and is detached: %s: %s",
+            observer,
+            event.record.frame,
+            type(error).__name__,
+            error,
+        )
+        return None
+    return observer

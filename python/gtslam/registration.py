@@ -13,7 +13,7 @@ footprint). The verdict names the first check that failed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from time import perf_counter
 
 import numpy as np
@@ -29,7 +29,15 @@ from gtslam.photometric import Thumbnail, photometric_agreement
 from gtslam.records import Reason, StageTimes
 from gtslam.se2 import between, transform_points
 
-__all__ = ["MotionPrior", "Registrar", "Registration", "View", "robust_fit"]
+__all__ = [
+    "MotionPrior",
+    "Registrar",
+    "Registration",
+    "View",
+    "explained",
+    "fit_inliers",
+    "robust_fit",
+]
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -66,13 +74,15 @@ class Registration:
     and, when the fit is usable, ``estimate`` (the pose of ``train`` in ``query``, i.e.
     ``query_from_train``, with its covariance); otherwise ``estimate`` is ``None`` and
     ``reason`` says why. ``inliers`` is the fit's inlier count (-1 without a fit) and ``ncc``
-    its photometric agreement (NaN when not judged)."""
+    its photometric agreement (NaN when not judged); ``matched``, the matches a usable fit was
+    made from (:func:`fit_inliers`)."""
 
     matches: int
     estimate: RobustEstimate | None
     reason: Reason
     inliers: int = -1
     ncc: float = math.nan
+    matched: Matches | None = None
 
     @property
     def usable(self) -> bool:
@@ -256,14 +266,18 @@ class Registrar:
                 estimate = robust_fit(points_query, points_train, config.estimator)
                 usable = _positive_definite(estimate.cov)
                 reason: Reason = "accepted" if usable else "estimation-failed"
-                return Registration(count, estimate if usable else None, reason, estimate.inliers)
-            return self._hypotheses(
-                query, train, points_query, points_train, motion, skip, contested, rival
-            )
+                verdict = Registration(
+                    count, estimate if usable else None, reason, estimate.inliers
+                )
+            else:
+                verdict = self._hypotheses(
+                    query, train, points_query, points_train, motion, skip, contested, rival
+                )
         except EstimationError:
             return Registration(count, None, "estimation-failed")
         finally:
             times.estimate_s += perf_counter() - tick
+        return replace(verdict, matched=matches) if verdict.usable else verdict
 
     def _hypotheses(
         self,
@@ -371,6 +385,35 @@ class Registrar:
         if skip:
             needed = max(needed, checks.strict_min_ncc)
         return ("photometric" if ncc < needed else passed), ncc
+
+
+def fit_inliers(
+    fit: Registration, query: Features, train: Features, threshold_m: float
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The rows of ``query`` and ``train`` (the features ``fit`` registered) of the matches the
+    usable ``fit`` explains (:func:`explained`); empty without a usable fit."""
+    if fit.estimate is None or fit.matched is None:
+        empty = np.empty(0, dtype=np.intp)
+        return empty, empty
+    return explained(fit.matched, query, train, fit.estimate.pose, threshold_m)
+
+
+def explained(
+    matches: Matches,
+    query: Features,
+    train: Features,
+    query_from_train: ArrayLike,
+    threshold_m: float,
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """The rows of ``query`` and ``train`` of the ``matches`` that the motion
+    ``query_from_train`` explains within ``threshold_m`` [m] (the estimator's inlier
+    threshold)."""
+    points_query, points_train = matches.points(query, train)
+    residual = np.linalg.norm(
+        points_query - transform_points(query_from_train, points_train), axis=1
+    )
+    keep = residual < threshold_m
+    return matches.query_idx[keep], matches.train_idx[keep]
 
 
 def robust_fit(

@@ -37,7 +37,7 @@ from gtslam.driver import (
 from gtslam.errors import DatasetError
 from gtslam.features import extract_features
 from gtslam.place import Vocabulary, training_problem
-from gtslam.records import FrameRecord, LoopRecord
+from gtslam.records import FrameRecord, LoopRecord, MapObserver
 from gtslam.slam import Slam
 from gtslam.tum import tum_time, write_tum
 
@@ -188,6 +188,7 @@ def run_sources(
     map_path: str | PathLike[str] | None = None,
     commit_every: int = 1,
     lookahead: bool = True,
+    observer: MapObserver | None = None,
 ) -> RunResult:
     """Run ``config``'s method over ``sources`` (sessions: a dataset's, videos, image folders,
     bags) in order, seen through ``camera`` (progress bar).
@@ -200,7 +201,8 @@ def run_sources(
     transaction (see :meth:`Slam.create`). With ``lookahead`` each next image is loaded and
     its ORB features extracted on a worker thread while the current one is inserted
     (:meth:`Slam.insert_frames`); without, all on this thread. The frames' timestamps, where
-    the sources have them, are kept in :attr:`RunResult.timestamps`.
+    the sources have them, are kept in :attr:`RunResult.timestamps`. ``observer`` (a live view)
+    is shown every inserted frame (:class:`Slam`).
 
     Raises
     ------
@@ -210,11 +212,15 @@ def run_sources(
     """
     config = config.with_priors(resolve_priors(config.session.priors, sources))
     if map_path is None:
-        slam = Slam(config, camera, vocabulary)
+        slam = Slam(config, camera, vocabulary, observer)
     elif Path(map_path).exists():
-        slam = Slam.open(map_path, config=config, camera=camera, commit_every=commit_every)
+        slam = Slam.open(
+            map_path, config=config, camera=camera, commit_every=commit_every, observer=observer
+        )
     else:
-        slam = Slam.create(map_path, config, camera, vocabulary, commit_every=commit_every)
+        slam = Slam.create(
+            map_path, config, camera, vocabulary, commit_every=commit_every, observer=observer
+        )
     timestamps: dict[tuple[int, int], int] = {}
     with slam:
         snapshots = drive(

@@ -21,7 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError, MapError
-from gtslam.localization import Localization, Localizer
+from gtslam.localization import Localization, Localizer, localization_inputs
 from gtslam.lookahead import insert_with_lookahead
 from gtslam.loop_closing import LoopCloser
 from gtslam.mapstate import MapState
@@ -35,12 +35,14 @@ from gtslam.records import (
     FrameRecord,
     FrameSink,
     LoopRecord,
+    MapObserver,
     Observation,
     StageTimes,
+    show_frame,
 )
 from gtslam.rectify import feature_camera
 from gtslam.registration import Registrar
-from gtslam.se2 import as_array, pose2
+from gtslam.se2 import pose2
 from gtslam.threads import serialised
 from gtslam.wheels import checked_wheel_step
 
@@ -61,6 +63,10 @@ class Slam:
         (``config.vocabulary``) from the map's first session when that session ends, so loops
         are searched from the second session on only; pass the dataset's vocabulary (or one
         trained with ``gtslam vocab``) to close loops within the first session too.
+    observer : MapObserver, optional
+        Shown each frame once it is inserted (:class:`~gtslam.records.FrameEvent`): a live
+        view such as :class:`gtslam.view.RerunObserver`. Without one nothing is spent on it;
+        one that raises is logged and detached (the frame stays inserted).
 
     Examples
     --------
@@ -89,6 +95,7 @@ class Slam:
         config: Config,
         camera: Camera,
         vocabulary: Vocabulary | None = None,
+        observer: MapObserver | None = None,
         _sink: FrameSink | None = None,
     ) -> None:
         if not isinstance(config, Config):
@@ -102,6 +109,7 @@ class Slam:
         self._policy = config.policy
         self._observer = Observer(config, camera)
         self._sink = _sink
+        self._watcher = observer
         self._state = MapState.empty(
             config.backend,
             _sink is not None,
@@ -128,8 +136,10 @@ class Slam:
         vocabulary: Vocabulary | None = None,
         overwrite: bool = False,
         commit_every: int = 1,
+        observer: MapObserver | None = None,
     ) -> Slam:
-        """A new, empty map stored in the SQLite file ``path`` (see :class:`Slam`).
+        """A new, empty map stored in the SQLite file ``path`` (see :class:`Slam`, also for
+        ``observer``).
 
         ``commit_every`` frames are written per transaction (default 1: each frame is durable
         when :meth:`insert_frame` returns); with N > 1 a killed process loses at most the
@@ -143,7 +153,7 @@ class Slam:
             ``commit_every`` is not a positive integer.
         """
         store = MapStore.create(path, config, camera, vocabulary, overwrite, commit_every)
-        return cls(config, camera, vocabulary, _sink=store)
+        return cls(config, camera, vocabulary, observer, _sink=store)
 
     @classmethod
     def open(
@@ -153,8 +163,10 @@ class Slam:
         config: Config | None = None,
         camera: Camera | None = None,
         commit_every: int = 1,
+        observer: MapObserver | None = None,
     ) -> Slam:
-        """Reopen the map file ``path`` with its stored configuration, camera and vocabulary.
+        """Reopen the map file ``path`` with its stored configuration, camera and vocabulary
+        (``observer``: see :class:`Slam`; it is shown the frames inserted from now on).
 
         ``readonly`` only reads the map (any number of readers may run beside its writer;
         inserting raises :class:`MapError`); ``config`` and ``camera``, when given, must equal
@@ -171,17 +183,8 @@ class Slam:
         """
         store = MapStore.open(path, readonly, commit_every)
         try:
-            differences = (
-                "" if config is None else store.config.differences(config, "in the map", "given")
-            )
-            if differences:
-                raise MapError(
-                    f"{path} was made with a different configuration ({differences}); use the "
-                    "map's own (Slam.open without config) or start a new map"
-                )
-            if camera is not None and camera != store.camera:
-                raise MapError(f"{path} was made with a different camera (K, T_RC or size)")
-            slam = cls(store.config, store.camera, store.vocabulary, _sink=store)
+            store.check_made_with(config, camera)
+            slam = cls(store.config, store.camera, store.vocabulary, observer, _sink=store)
             slam._restored_snapshots = slam._state.replay(store.history(), store.config, store.path)
             if store.baseline is not None:
                 slam._state.tracker.restore_baseline(*store.baseline)
@@ -343,6 +346,9 @@ class Slam:
         if self._sink is not None:
             stored = state.stored_frame(record, loops_before, observation, vector, part)
             self._sink.add_frame(stored)
+        if self._watcher is not None:
+            event = state.frame_event(record, loops_before, observation, step.fit, self._config)
+            self._watcher = show_frame(self._watcher, event)
         return frame
 
     def insert_frames(self, frames: Iterable[FrameInput]) -> Iterator[int]:
@@ -404,13 +410,7 @@ class Slam:
         """Where ``image_bgr`` (or its :meth:`observe` result) was taken on the map, which is
         not changed (docs/method.md §10.5): global, or tracked from ``prior`` and the
         ``wheel_odometry`` since it; ``None`` when it cannot tell. Errors: :meth:`insert_frame`."""
-        try:
-            start = None if prior is None else as_array(pose2(prior))
-            wheel = None if wheel_odometry is None else as_array(pose2(wheel_odometry))
-        except ValueError as error:
-            raise FrameError(str(error)) from error
-        if wheel is not None and start is None:
-            raise FrameError("wheel_odometry is the motion since a prior: pass the prior too")
+        start, wheel = localization_inputs(prior, wheel_odometry)
         observation = self._observer.take(image_bgr)
         return self._localizer.localize(self._state, observation, start, wheel, StageTimes())
 
