@@ -15,7 +15,7 @@ $(BIN)/python:
 venv: $(BIN)/python
 
 install: venv
-	$(BIN)/pip install --quiet -e '.[test,ros,cluster]'
+	$(BIN)/pip install --quiet -e '.[test,ros,cluster,view]'
 
 lint: install
 	cargo fmt --all --check
@@ -39,7 +39,7 @@ demo: venv
 	$(BIN)/gtslam demo --out gtslam-demo
 
 bench: venv
-	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test,ros,cluster]'
+	MATURIN_PEP517_ARGS= $(BIN)/pip install --quiet -e '.[test,ros,cluster,view]'
 	cargo bench --workspace
 	$(BIN)/pytest benches/python --benchmark-enable --benchmark-only
 

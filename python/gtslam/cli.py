@@ -17,7 +17,18 @@ from gtslam import __version__
 from gtslam.errors import GtslamError, printable
 
 #: Subcommand modules, in the order ``gtslam --help`` lists them.
-COMMANDS = ("synth", "fetch", "vocab", "run", "localize", "evaluate", "sweep", "demo", "bench")
+COMMANDS = (
+    "synth",
+    "fetch",
+    "vocab",
+    "run",
+    "localize",
+    "view",
+    "evaluate",
+    "sweep",
+    "demo",
+    "bench",
+)
 
 log = logging.getLogger("gtslam")
 

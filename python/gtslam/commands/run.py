@@ -40,6 +40,7 @@ if TYPE_CHECKING:
     from gtslam.inputs import InputOptions, InputSession
     from gtslam.place import Vocabulary
     from gtslam.runner import RunResult
+    from gtslam.view import RerunObserver
 
 log = logging.getLogger(__name__)
 
@@ -116,8 +117,23 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     add_camera_options(parser)
     add_input_options(parser)
     add_output_options(parser)
+    add_view_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
+
+
+def add_view_options(parser: argparse.ArgumentParser) -> None:
+    """``--view`` and ``--rerun FILE.rrd`` (the live view, ``gtslam[view]``)."""
+    group = parser.add_argument_group("live view (needs gtslam[view])")
+    group.add_argument(
+        "--view", action="store_true", help="watch the map grow in a rerun viewer spawned for it"
+    )
+    group.add_argument(
+        "--rerun",
+        metavar="FILE.rrd",
+        help="record the live view to this file (open it later with: rerun FILE.rrd); an "
+        "existing file is replaced only with --overwrite",
+    )
 
 
 def add_input_options(parser: argparse.ArgumentParser) -> None:
@@ -328,6 +344,11 @@ def add_output_options(parser: argparse.ArgumentParser) -> None:
         help="replace a previous output of this command in the output directory (a folder "
         "holding other files is refused all the same)",
     )
+    add_allow_outside(parser)
+
+
+def add_allow_outside(parser: argparse.ArgumentParser) -> None:
+    """``--allow-outside``, shared by the commands that read a dataset."""
     parser.add_argument(
         "--allow-outside",
         action="store_true",
@@ -393,15 +414,26 @@ def run(args: argparse.Namespace) -> int:
         assert stored is not None
         sources = continuation(stored, config, opened.available, sources, args.resume)
     vocabulary = None if held is not None else _vocabulary(args, opened, config)
-    result = run_sources(
-        sources,
-        opened.camera,
-        config,
-        vocabulary,
-        progress=not args.no_progress,
-        map_path=args.map,
-        commit_every=args.commit_every,
-    )
+    observer = open_view(args, opened.camera, opened.dataset)
+    try:
+        result = run_sources(
+            sources,
+            opened.camera,
+            config,
+            vocabulary,
+            progress=not args.no_progress,
+            map_path=args.map,
+            commit_every=args.commit_every,
+            observer=observer,
+        )
+    finally:
+        if observer is not None:
+            observer.close()
+            log.info(
+                "live view: %.1f ms per frame (%d frames)",
+                1e3 * observer.seconds / max(observer.frames, 1),
+                observer.frames,
+            )
     with output as folder:
         write_outputs(folder, result)
         if opened.inputs:
@@ -410,6 +442,21 @@ def run(args: argparse.Namespace) -> int:
     log.info("wrote %s run of %s to %s", config.method, where, output.path)
     echo(summary(result, perf_counter() - start))
     return 0
+
+
+def open_view(
+    args: argparse.Namespace, camera: Camera, dataset: Dataset | None
+) -> RerunObserver | None:
+    """The live view that ``--view`` / ``--rerun`` ask for (``None`` without them), with the
+    dataset's ground truth."""
+    if not args.view and args.rerun is None:
+        return None
+    from gtslam.view import RerunObserver, check_recording_path
+
+    if args.rerun is not None:
+        check_recording_path(args.rerun, args.overwrite)
+    truth = None if dataset is None else {s.session: s.poses() for s in dataset.sessions}
+    return RerunObserver(camera, spawn=args.view, path=args.rerun, truth=truth)
 
 
 @dataclass(frozen=True, slots=True, eq=False)

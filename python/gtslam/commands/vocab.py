@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import logging
 
+from gtslam.commands.run import add_allow_outside
+
 log = logging.getLogger(__name__)
 
 
@@ -45,11 +47,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
     parser.add_argument("--k", type=int, default=9, help="branching factor (default: 9)")
     parser.add_argument("--levels", type=int, default=5, help="tree depth (default: 5)")
     parser.add_argument("--seed", type=int, default=0, help="clustering seed (default: 0)")
-    parser.add_argument(
-        "--allow-outside",
-        action="store_true",
-        help="read files the dataset names outside its folder (refused by default)",
-    )
+    add_allow_outside(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(run=run)
 
