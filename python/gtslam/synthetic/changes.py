@@ -219,6 +219,59 @@ def _blot(bounds_m: tuple[float, float, float, float], rng: np.random.Generator)
     )
 
 
+#: A texel changed visibly when its colour moved by more than this many DN (Euclidean in BGR,
+#: averaged over a Gaussian of one texel, so that a scuff's faded texture counts as a whole).
+VISIBLE_DN = 16.0
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ChangeMask:
+    """What changed visibly on the floor before ``session``: ``tape`` and ``wear`` are
+    ``(rows, cols)`` bool masks over the floor's texels (the :class:`~gtslam.synthetic.
+    surface.Floor` layout: rows grow with world y; :meth:`world_from_texel`), the texels whose
+    colour moved by more than :data:`VISIBLE_DN` under new tape and under new stains or scuffs
+    (not covered by new tape); ``change`` holds the strips and blots themselves (world
+    geometry). Tape laid on tape that looks alike is not a visible change."""
+
+    session: int
+    tape: NDArray[np.bool_]
+    wear: NDArray[np.bool_]
+    change: Change
+    texel_m: float
+    origin_m: tuple[float, float]
+
+    @property
+    def changed(self) -> NDArray[np.bool_]:
+        """Every texel that changed visibly (tape or wear)."""
+        return np.asarray(self.tape | self.wear)
+
+    def world_from_texel(self) -> NDArray[np.float64]:
+        """3x3 matrix taking texel-centre coordinates ``(c, r, 1)`` to world ``(x, y, 1)`` [m]."""
+        s = self.texel_m
+        x0, y0 = self.origin_m
+        return np.array([[s, 0.0, x0 + 0.5 * s], [0.0, s, y0 + 0.5 * s], [0.0, 0.0, 1.0]])
+
+
+def _visible(before: NDArray[np.uint8], after: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Texels whose colour moved by more than :data:`VISIBLE_DN` (one texel's Gaussian)."""
+    difference = after.astype(np.float32) - before.astype(np.float32)
+    distance = np.sqrt(np.einsum("ijk,ijk->ij", difference, difference))
+    smoothed = cv2.GaussianBlur(distance, (0, 0), 1.0)
+    return np.asarray(smoothed > VISIBLE_DN)
+
+
+def change_mask(floor: Floor, change: Change, session: int) -> ChangeMask:
+    """Paint ``change`` into ``floor`` in place (as :func:`apply_change`: blots, then tape)
+    and return what changed visibly."""
+    before = floor.texels.copy()
+    apply_change(floor, Change(blots=change.blots))
+    worn = floor.texels.copy()
+    apply_change(floor, Change(strips=change.strips))
+    changed = _visible(before, floor.texels)
+    tape = changed & _visible(worn, floor.texels)
+    return ChangeMask(session, tape, changed & ~tape, change, floor.texel_m, floor.origin_m)
+
+
 def apply_change(floor: Floor, change: Change) -> None:
     """Paint ``change`` into the floor's texels and gloss in place: blots, then tape on top."""
     for blot in change.blots:

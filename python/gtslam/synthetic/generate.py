@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from tqdm import tqdm
 
 from gtslam.dataset import Dataset
-from gtslam.synthetic.changes import Change, apply_change, plan_changes
+from gtslam.synthetic.changes import Change, ChangeMask, apply_change, change_mask, plan_changes
 from gtslam.synthetic.floor import floor_bounds, make_floor
 from gtslam.synthetic.glare import CeilingMap
 from gtslam.synthetic.presets import PRESETS, Preset
@@ -98,6 +98,19 @@ class Scene:
             self._changed += 1
         return self._floor
 
+    def change_masks(self) -> list[ChangeMask]:
+        """Per session, what changed visibly on the floor since the previous session (the
+        first: since the bare floor), :class:`~gtslam.synthetic.changes.ChangeMask`. The floor
+        is painted again from its seed without rendering, on a copy of its own: the scene's
+        floor and the images it renders are not touched."""
+        floor = make_floor(
+            *self.preset.floor_m,
+            self.preset.texel_m,
+            np.random.default_rng(self._floor_seed),
+            self.preset.floor_style,
+        )
+        return [change_mask(floor, change, k) for k, change in enumerate(self.changes)]
+
     def wheel_odometry(
         self, session: int, model: WheelModel | None = None
     ) -> tuple[NDArray[np.float64], list[int]]:
@@ -115,6 +128,18 @@ class Scene:
             yield self.renderer.render(floor, pose, np.random.default_rng(seed)), pose
             if bar is not None:
                 bar.update()
+
+
+def change_masks(preset: str | Preset = "tiny", seed: int = 0) -> list[ChangeMask]:
+    """What changed visibly on the floor of ``preset`` (a name of :data:`PRESETS` or a
+    :class:`Preset`) rendered with ``seed`` before each session: :meth:`Scene.change_masks`.
+    What changed between sessions ``k < l`` is the union of the masks of sessions
+    ``k + 1 .. l``."""
+    if isinstance(preset, str):
+        if preset not in PRESETS:
+            raise ValueError(f"unknown preset {preset!r}; choose one of {', '.join(PRESETS)}")
+        preset = PRESETS[preset]
+    return Scene(preset, seed).change_masks()
 
 
 def generate_dataset(
