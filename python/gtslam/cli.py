@@ -25,6 +25,7 @@ COMMANDS = (
     "localize",
     "view",
     "evaluate",
+    "mosaic",
     "sweep",
     "demo",
     "bench",
