@@ -9,6 +9,7 @@ import re
 import struct
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from evo.tools import file_interface
@@ -258,6 +259,31 @@ def test_report_links_every_figure(report: Path) -> None:
     assert (report / paths.TABLE_MD).read_text() in text
     assert "## Timing" in text
     assert "## Floor wear" in text
+
+
+def test_report_has_the_mosaics_and_the_change_map(report: Path, tiny_dataset: Dataset) -> None:
+    text = (report / paths.REPORT_MD).read_text()
+    assert "## Floor mosaics" in text
+    assert_figure(report / paths.MOSAICS_PNG)
+    assert_figure(report / paths.CHANGE_PNG)
+    placed = {int(s): int(n) for s, n in re.findall(r"\[session (\d+)\]\([^)]+\) \((\d+) of", text)}
+    assert placed[0] == len(tiny_dataset.session(0))  # the first session builds the map
+    shape = None
+    for session, images in placed.items():
+        mosaic = cv2.imread(str(report / paths.mosaic_png(session)))
+        assert mosaic is not None
+        shape = shape or mosaic.shape
+        assert mosaic.shape == shape  # one grid for all sessions
+        # A tiny image covers about 0.55 m² of the floor, 3.4 % of the 4 m x 4 m grid.
+        assert (mosaic > 0).any(axis=2).mean() > 0.02 * min(images, 1)
+    mask = cv2.imread(str(report / paths.CHANGE_MASK_PNG), cv2.IMREAD_GRAYSCALE)
+    assert shape is not None
+    assert mask.shape == shape[:2]
+    changed = re.search(r"([0-9.]+) % changed", text)
+    assert changed is not None
+    # Tape covers 75 % of the tiny floor by its last session.
+    assert float(changed.group(1)) > 20
+    assert (mask == 255).any()
 
 
 def test_both_profiles_and_serial_timing_reuse(tiny_dataset: Dataset, tmp_path: Path) -> None:

@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 __all__ = [
+    "CHANGE_MASK_PNG",
+    "CHANGE_PNG",
     "CONFUSION_PNG",
     "GROUND_TRUTH_PNG",
     "LOOPS_JSON",
     "METRICS_JSON",
+    "MOSAICS_PNG",
     "REPORT_MD",
     "TABLE_MD",
     "TIMING_CSV",
@@ -16,6 +19,7 @@ __all__ = [
     "kld_heatmap_png",
     "kld_vs_original_png",
     "maps_png",
+    "mosaic_png",
     "position_error_png",
     "session_loops_png",
 ]
@@ -28,6 +32,17 @@ CONFUSION_PNG = "loop_confusion.png"
 TIMING_CSV = "timing.csv"
 TIMING_PNG = "timing.png"
 REPORT_MD = "report.md"
+#: The floor mosaics of one run, a panel per session; the change map of the first and last
+#: session beside the KLD wear map, and its mask on the mosaics' grid.
+MOSAICS_PNG = "mosaics/mosaics.png"
+CHANGE_PNG = "mosaics/change.png"
+CHANGE_MASK_PNG = "mosaics/change_mask.png"
+
+
+def mosaic_png(session: int) -> str:
+    """A session's floor mosaic on the report's grid (north up, pixel centres at multiples of
+    its pixel size)."""
+    return f"mosaics/session_{session}.png"
 
 
 def maps_png(name: str) -> str:

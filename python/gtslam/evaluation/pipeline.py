@@ -16,6 +16,7 @@ from gtslam.dataset import Dataset
 from gtslam.evaluation import paths, plots
 from gtslam.evaluation.accuracy import markdown_table, metrics
 from gtslam.evaluation.analysis import analyse_loops, analyse_wear, draw_maps
+from gtslam.evaluation.mosaics import report_mosaics
 from gtslam.evaluation.names import label, result_name
 from gtslam.evaluation.options import EvaluationOptions
 from gtslam.evaluation.report import write_report
@@ -106,6 +107,7 @@ def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_out
             closing, "Loop candidates by ground truth and decision", out / paths.CONFUSION_PNG
         )
     (out / paths.LOOPS_JSON).write_text(json.dumps(loops, indent=2) + "\n", "utf-8")
+    mosaics = report_mosaics(dataset, runs, document, out, options.wear_cell_m, options.progress)
 
     timed = [
         r for r in runs if options.timing_methods is None or r.method in options.timing_methods
@@ -113,7 +115,15 @@ def _evaluate(dataset: Dataset, out: Path, options: EvaluationOptions, allow_out
     timing = _timing(dataset, timed, vocabularies, options, out)
     steps = step_rows({r.name: label(r.name) for r in runs}, document["odometry_steps"])
     write_report(
-        out, dataset, runs, table + "\n" + "\n".join(steps) + "\n", loops, wear, timing, options
+        out,
+        dataset,
+        runs,
+        table + "\n" + "\n".join(steps) + "\n",
+        loops,
+        wear,
+        timing,
+        options,
+        mosaics,
     )
 
 

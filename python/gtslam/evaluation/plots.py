@@ -20,10 +20,13 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
 __all__ = [
+    "change_map_figure",
     "confusion_figure",
     "error_boxplot",
+    "figure_png",
     "ground_truth_overview",
     "kld_heatmaps",
+    "mosaic_figure",
     "new_figure",
     "save_figure",
     "session_matrix_figure",
@@ -201,16 +204,79 @@ def kld_heatmaps(
     save_figure(figure, path)
 
 
+def _wear_panel(
+    figure: Figure, axes: Axes, grid: WearGrid, title: str, limits: tuple[float, ...] | None = None
+) -> None:
+    """Draw the gridded wear map on ``axes`` (limits: the grid's, unless given) with its colour
+    bar."""
+    x, y = grid.edges()
+    mesh = axes.pcolormesh(x, y, np.ma.masked_invalid(grid.mean_kld), cmap="magma_r", vmin=0)
+    if limits is None:
+        limits = (float(x[0]), float(x[-1]), float(y[0]), float(y[-1]))
+    _map_axes(axes, limits, title)
+    figure.colorbar(mesh, ax=axes, shrink=0.8, label="mean KLD per cell [nats]")
+
+
 def wear_map(grid: WearGrid, title: str, path: Path) -> None:
     """The gridded floor wear map: mean KLD per cell (blank where no frame was seen)."""
     figure, (axes,) = new_figure(1)
     figure.set_size_inches(6.5, 5)
-    x, y = grid.edges()
-    mesh = axes.pcolormesh(x, y, np.ma.masked_invalid(grid.mean_kld), cmap="magma_r", vmin=0)
-    limits = (float(x[0]), float(x[-1]), float(y[0]), float(y[-1]))
-    _map_axes(axes, limits, title)
-    figure.colorbar(mesh, ax=axes, shrink=0.8, label="mean KLD per cell [nats]")
+    _wear_panel(figure, axes, grid, title)
     save_figure(figure, path)
+
+
+def _floor_image(axes: Axes, image_rgb: NDArray[np.uint8], bounds_m: Sequence[float]) -> None:
+    """Show a north-up floor image whose outer pixel edges lie at ``bounds_m`` (x_min, y_min,
+    x_max, y_max) [m] in world coordinates."""
+    x_min, y_min, x_max, y_max = bounds_m
+    axes.imshow(
+        image_rgb, extent=(x_min, x_max, y_min, y_max), origin="upper", interpolation="antialiased"
+    )
+    axes.set_facecolor("black")
+
+
+def mosaic_figure(
+    images_rgb: Mapping[int, NDArray[np.uint8]], bounds_m: Sequence[float], title: str
+) -> Figure:
+    """One panel per session: its floor mosaic (RGB, north up) spanning ``bounds_m``."""
+    sessions = sorted(images_rgb)
+    figure, panels = new_figure(len(sessions), rows=1 if len(sessions) <= 3 else 2)
+    limits = (bounds_m[0], bounds_m[2], bounds_m[1], bounds_m[3])
+    for axes, session in zip(panels, sessions, strict=True):
+        _floor_image(axes, images_rgb[session], bounds_m)
+        _map_axes(axes, limits, f"session {session}")
+        axes.grid(False)
+    figure.suptitle(title)
+    return figure
+
+
+def change_map_figure(
+    tinted_rgb: NDArray[np.uint8],
+    bounds_m: Sequence[float],
+    title: str,
+    wear: WearGrid | None,
+    wear_title: str,
+) -> Figure:
+    """The later session's mosaic with its changed pixels tinted (RGB, spanning ``bounds_m``)
+    beside the gridded KLD wear map on the same limits (the mosaic alone without ``wear``)."""
+    figure, panels = new_figure(1 if wear is None else 2)
+    figure.set_size_inches(6.5 * len(panels), 5.5)
+    limits = (bounds_m[0], bounds_m[2], bounds_m[1], bounds_m[3])
+    _floor_image(panels[0], tinted_rgb, bounds_m)
+    _map_axes(panels[0], limits, title)
+    panels[0].grid(False)
+    if wear is not None:
+        _wear_panel(figure, panels[1], wear, wear_title, limits)
+    return figure
+
+
+def figure_png(figure: Figure) -> bytes:
+    """``figure`` as PNG bytes (to write with :func:`gtslam.files.write_file`)."""
+    from io import BytesIO
+
+    buffer = BytesIO()
+    figure.savefig(buffer, format="png", dpi=DPI)
+    return buffer.getvalue()
 
 
 def timing_figure(

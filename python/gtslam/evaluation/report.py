@@ -58,6 +58,46 @@ def _timing_rows(timing: Mapping[str, Mapping[str, NDArray[np.float64]]]) -> lis
     return lines
 
 
+def _mosaic_lines(mosaics: Mapping[str, Any]) -> list[str]:
+    """The floor mosaics section (docs/method.md §16)."""
+    name = mosaics["run"]
+    x_min, y_min, x_max, y_max = mosaics["extent_m"]
+    files = ", ".join(
+        f"[session {s}]({paths.mosaic_png(int(s))}) ({placed} of {total} images)"
+        for s, (placed, total) in mosaics["frames"].items()
+    )
+    lines = [
+        "## Floor mosaics",
+        "",
+        f"Each session's images warped to the floor at the final poses of the {label(name)} run "
+        f"(estimated, no ground truth; {mosaics['chosen']}) "
+        f"and blended on one world grid of {mosaics['mm_per_px']:g} mm pixels, north up, "
+        f"x {x_min:.3f} to {x_max:.3f} m, y {y_min:.3f} to {y_max:.3f} m (pixel centres at "
+        f"multiples of the pixel size; docs/method.md §16). Mosaics: {files}.",
+        "",
+        _figure(f"floor mosaics at the {label(name)} run's poses", paths.MOSAICS_PNG),
+    ]
+    compare = mosaics.get("compare")
+    if compare:
+        first, last = compare["sessions"]
+        gains = ", ".join(f"{g:.3f}" for g in compare["gains"])
+        beside = (
+            "beside the KLD wear map of that session's frames"
+            if compare["wear_map"]
+            else "(the run has no KLD scores, so no wear map beside it)"
+        )
+        lines += [
+            f"Where session {last}'s mosaic differs from session {first}'s (compared pixel by "
+            f"pixel over the {compare['compared_m2']:.2f} m² both saw, exposure gains B, G, R "
+            f"{gains}): {100 * compare['changed_fraction']:.1f} % changed, tinted magenta, "
+            f"{beside}; the mask on the mosaics' grid: "
+            f"[`{paths.CHANGE_MASK_PNG}`]({paths.CHANGE_MASK_PNG}).",
+            "",
+            _figure(f"change map of session {last} against session {first}", paths.CHANGE_PNG),
+        ]
+    return lines
+
+
 def write_report(
     out: Path,
     dataset: Dataset,
@@ -67,8 +107,10 @@ def write_report(
     wear: Mapping[str, Any],
     timing: Mapping[str, Mapping[str, NDArray[np.float64]]],
     options: EvaluationOptions,
+    mosaics: Mapping[str, Any] | None = None,
 ) -> None:
-    """Write ``out/report.md`` from the evaluation's results (figures already drawn)."""
+    """Write ``out/report.md`` from the evaluation's results (figures already drawn;
+    ``mosaics``: :func:`gtslam.evaluation.mosaics.report_mosaics`'s summary)."""
     sessions = ", ".join(f"{s.session} ({len(s)} frames)" for s in dataset.sessions)
     lines = [
         "# gtslam evaluation report",
@@ -138,6 +180,8 @@ def write_report(
             _figure("KLD heat map", paths.kld_heatmap_png(name)),
             _figure("floor wear map", paths.floor_wear_png(name)),
         ]
+    if mosaics:
+        lines += _mosaic_lines(mosaics)
     if timing:
         lines += [
             "## Timing",
