@@ -68,9 +68,12 @@ KEYPOINT_COLOUR, INLIER_COLOUR = (255, 220, 0), (46, 204, 64)
 ESTIMATE_FRAMES = 25
 
 
-def blueprint() -> Any:
-    """The viewer's layout: the camera image, the map (latest state), the loop history (every
-    candidate up to the time cursor, over the robot's trail) and the scalar series."""
+def blueprint(playback_speed: float | None = None) -> Any:
+    """The viewer's layout: the camera image, the odometry fit's and the texture signal's
+    series, the events, the map (latest state) and the loop history (every candidate up to
+    the time cursor, over the robot's trail); ``playback_speed`` multiplies the playback's
+    speed (a recording opened in the viewer plays from its first frame)."""
+    import rerun as rr
     import rerun.blueprint as rrb
 
     history = rrb.VisibleTimeRange(
@@ -82,8 +85,12 @@ def blueprint() -> Any:
         rrb.Horizontal(
             rrb.Vertical(
                 rrb.Spatial2DView(origin="camera", name="camera"),
-                rrb.TimeSeriesView(origin="/", contents=["/signal/**", "/odometry/**"]),
+                rrb.TimeSeriesView(origin="odometry", name="odometry fit"),
+                rrb.TimeSeriesView(
+                    origin="/", contents=["/signal/**", "/fragments/**"], name="signal, fragments"
+                ),
                 rrb.TextLogView(origin="events", name="events"),
+                row_shares=[3, 2, 2, 2],
             ),
             rrb.Vertical(
                 rrb.Spatial2DView(origin="world", name="map"),
@@ -92,10 +99,13 @@ def blueprint() -> Any:
                     contents=["/world/robot", "/world/loops"],
                     name="loop history",
                     time_ranges=history,
+                    overrides={"world/loops": rr.LineStrips2D.from_fields(show_labels=False)},
                 ),
+                row_shares=[3, 2],
             ),
             column_shares=[2, 3],
         ),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, playback_speed=playback_speed),
         collapse_panels=True,
     )
 
