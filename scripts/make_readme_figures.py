@@ -4,7 +4,9 @@ and the example sweeps' figures (``gtslam sweep examples/sweeps/*.toml``).
 
 Writes ``docs/evaluation_table.md``, ``docs/kld_trajectories.png`` (KLD's end-of-session
 estimates against ground truth), ``docs/loop_confusion.png`` (every method's loop decisions
-against ground truth), ``docs/sweep_false_loops.png`` (false loops and RMSE per seed) and
+against ground truth), ``docs/floor_mosaics.png`` and ``docs/floor_change.png`` (the floor
+mosaics and the change map of the first session against the last, at one run's final
+poses), ``docs/sweep_false_loops.png`` (false loops and RMSE per seed) and
 ``docs/sweep_kld_threshold.png`` (against KLD's gate, checks on and off). Run
 ``python scripts/make_readme_figures.py`` (about 15 minutes); pass ``--report DIR`` to reuse a
 finished report, e.g. ``gtslam demo``'s ``gtslam-demo/report``, and ``--sweeps DIR`` to keep
@@ -30,9 +32,27 @@ COPIES = {
     "evaluation_table.md": paths.TABLE_MD,
     "kld_trajectories.png": paths.maps_png("kld"),
     "loop_confusion.png": paths.CONFUSION_PNG,
+    "floor_mosaics.png": paths.MOSAICS_PNG,
+    "floor_change.png": paths.CHANGE_PNG,
 }
 #: The example sweeps (examples/sweeps/<name>.toml) and the figure of each the README shows.
 SWEEPS = {"false_loops": "seed.png", "kld_threshold": "loop.max_log10_lambda.png"}
+
+
+def copy_figure(source: Path, target: Path) -> int:
+    """Copy ``source`` to ``target``; a PNG above :data:`MAX_BYTES` (the floor mosaics: carpet
+    texture does not compress) is stored with a 256-colour palette instead. Returns the size."""
+    if source.stat().st_size <= MAX_BYTES or source.suffix != ".png":
+        shutil.copyfile(source, target)
+    else:
+        from PIL import Image
+
+        with Image.open(source) as image:
+            image.convert("RGB").quantize(256, dither=Image.Dither.NONE).save(target, optimize=True)
+    size = target.stat().st_size
+    if size > MAX_BYTES:
+        raise SystemExit(f"{target} is {size} bytes (> {MAX_BYTES})")
+    return size
 
 
 def main() -> None:
@@ -44,6 +64,7 @@ def main() -> None:
     parser.add_argument(
         "--sweeps", type=Path, help="folder of the example sweeps' folders (continued there)"
     )
+    parser.add_argument("--skip-sweeps", action="store_true", help="copy the report's figures only")
     args = parser.parse_args()
 
     with tempfile.TemporaryDirectory() as scratch:
@@ -54,11 +75,10 @@ def main() -> None:
             evaluate(data.root, report, EvaluationOptions(jobs=args.jobs, timing_methods=()))
         args.docs.mkdir(parents=True, exist_ok=True)
         for name, source in COPIES.items():
-            size = (report / source).stat().st_size
-            if size > MAX_BYTES:
-                raise SystemExit(f"{report / source} is {size} bytes (> {MAX_BYTES})")
-            shutil.copyfile(report / source, args.docs / name)
+            size = copy_figure(report / source, args.docs / name)
             print(f"{args.docs / name} ({size // 1000} KB)")
+        if args.skip_sweeps:
+            return
         for name, figure in SWEEPS.items():
             folder = (args.sweeps or Path(scratch)) / name
             study = sweep(root / "examples" / "sweeps" / f"{name}.toml", folder)
