@@ -464,20 +464,28 @@ def ray_cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """A Ray head started on 127.0.0.1 with two CPUs (``ray start --head``); its address."""
     pytest.importorskip("ray", reason="the cluster extra is installed by make test")
     ray = Path(sys.executable).with_name("ray")
-    port = _free_port()
     temp = tmp_path_factory.mktemp("ray")
-    start = [
-        str(ray),
-        "start",
-        "--head",
-        "--node-ip-address=127.0.0.1",
-        f"--port={port}",
-        "--num-cpus=2",
-        "--include-dashboard=false",
-        f"--temp-dir={temp}",
-        "--disable-usage-stats",
-    ]
-    subprocess.run(start, check=True, capture_output=True, timeout=180)
+    errors = []
+    for _ in range(2):  # a port found free may be taken before Ray binds it: once more
+        port = _free_port()
+        start = [
+            str(ray),
+            "start",
+            "--head",
+            "--node-ip-address=127.0.0.1",
+            f"--port={port}",
+            "--num-cpus=2",
+            "--include-dashboard=false",
+            f"--temp-dir={temp}",
+            "--disable-usage-stats",
+        ]
+        started = subprocess.run(start, capture_output=True, timeout=180)
+        if started.returncode == 0:
+            break
+        errors.append(started.stderr.decode(errors="replace")[-3000:])
+        subprocess.run([str(ray), "stop", "--force"], capture_output=True, timeout=180)
+    else:
+        pytest.fail("ray start --head failed twice:\n" + "\n---\n".join(errors))
     try:
         yield f"127.0.0.1:{port}"
     finally:
