@@ -52,7 +52,8 @@ def test_a_read_only_map_localises_the_last_session_and_is_not_changed(
     assert _digest(small_map) == before
     err_m, _ = result.errors()
     known = np.isfinite(err_m)
-    assert known.mean() >= 0.65  # much of the rest sees new tape the map does not hold
+    # 30 of 40 measured; much of the rest sees new tape the map does not hold.
+    assert known.mean() >= 0.725
     assert (err_m[known] <= 0.02).all()
     for answer in result.answers:
         if answer is not None:

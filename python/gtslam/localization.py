@@ -150,7 +150,9 @@ class Localizer:
                 break
             if not any(len(agreeing_links([place, pose], *tolerance)) == 2 for place in places):
                 places.append(pose)
-                queue.extendleft(reversed(self._nearest(where, pose)))
+                near = [f for f in self._nearest(where, pose) if f not in tried]
+                queue.extendleft(reversed(near))
+                budget += len(near)  # a verified place's neighbours are tried beyond the budget
         return self._verdict(poses, covs, frames, len(tried), needed)
 
     def _fit(
@@ -223,7 +225,7 @@ class Localizer:
         queue: list[int] = []
         for rank, frame in enumerate(best):
             near = self._nearest(where, where[frame], _NEIGHBOURS + 1) if rank < _EXPANDED else []
-            queue += [f for f in [frame, *near] if f not in queue]
+            queue += [f for f in dict.fromkeys([frame, *near]) if f not in queue]
         return queue
 
     def _global_budget(self, frames: int) -> int:
