@@ -72,6 +72,37 @@ def test_an_observation_made_ahead_is_the_image(tiny_dataset: Dataset) -> None:
     assert other.frames() == []
 
 
+@pytest.mark.parametrize("method", ["kld", "jih", "original-single"])
+def test_a_features_only_observation_is_completed_where_it_is_inserted(
+    method: str, tiny_dataset: Dataset
+) -> None:
+    images = [frame.image() for frame in tiny_dataset.sessions[0]][:6]
+    config = Config.default(method)
+    whole = Slam(config, tiny_dataset.camera)
+    split = Slam(config, tiny_dataset.camera)
+    for k, image in enumerate(images):
+        prior = (0.0, 0.0, 0.0) if k == 0 else None
+        found = split.observe(image, features_only=True)
+        assert not found.complete
+        assert (found.counts, found.gray_png, found.thumbnail) == (None, None, None)
+        done = whole.observe(image)
+        assert done.complete
+        np.testing.assert_array_equal(found.features.descriptors, done.features.descriptors)
+        whole.insert_frame(done, prior)
+        split.insert_frame(found, prior)
+    for key, poses in whole.poses().items():
+        np.testing.assert_array_equal(split.poses()[key], poses)
+    for a, b in zip(whole.frames(), split.frames(), strict=True):
+        assert a.odometry == b.odometry
+        assert a.kld == b.kld or (np.isnan(a.kld) and np.isnan(b.kld))
+        assert b.times.features_s > 0.0
+    place = split.localize(split.observe(images[3], features_only=True))
+    expected = whole.localize(images[3])
+    assert (place is None) == (expected is None)
+    if place is not None and expected is not None:
+        np.testing.assert_allclose(place.pose, expected.pose)
+
+
 def test_a_bad_frame_stops_insert_frames_after_the_good_ones(tiny_dataset: Dataset) -> None:
     session = tiny_dataset.sessions[0]
     inputs = _inputs(session)[:4]
@@ -106,3 +137,31 @@ def test_a_bad_frame_stops_insert_frames_after_the_good_ones(tiny_dataset: Datas
     with pytest.raises(RuntimeError, match="unplugged"):
         list(slam.insert_frames(failing()))
     assert len(slam.frames()) == 6
+
+
+def test_the_switch_interval_is_lowered_while_frames_are_pipelined(
+    tiny_dataset: Dataset,
+) -> None:
+    import sys
+
+    from gtslam.lookahead import SWITCH_INTERVAL_S, quick_switching
+
+    before = sys.getswitchinterval()
+    assert before > SWITCH_INTERVAL_S  # CPython's 5 ms
+    with quick_switching():
+        assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
+        with quick_switching():  # overlapping pipelines: the last one out restores
+            pass
+        assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
+    assert sys.getswitchinterval() == before
+    slam = Slam(Config.default("kld"), tiny_dataset.camera)
+    slam.new_session(0)
+    frames = slam.insert_frames(_inputs(tiny_dataset.sessions[0])[:3])
+    next(frames)
+    assert sys.getswitchinterval() == pytest.approx(SWITCH_INTERVAL_S)
+    list(frames)
+    assert sys.getswitchinterval() == before
+    frames = slam.insert_frames(_inputs(tiny_dataset.sessions[0])[3:6])
+    next(frames)
+    frames.close()  # abandoned half way
+    assert sys.getswitchinterval() == before

@@ -1,10 +1,15 @@
 """Pipelined insertion (:meth:`gtslam.Slam.insert_frames`): one worker thread loads the next
-frame and observes it (ORB, which releases the GIL) while the current one is inserted."""
+frame and finds its features (ORB, which releases the GIL) while the current one is inserted;
+the rest of its observation (the texture signal's data, the thumbnail) is made where it is
+inserted, so the worker's share, the longer one, is as short as it can be."""
 
 from __future__ import annotations
 
+import sys
+import threading
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from typing import TYPE_CHECKING, TypeAlias
 
 import numpy as np
@@ -15,12 +20,39 @@ from gtslam.records import FrameInput, Observation
 if TYPE_CHECKING:
     import gtsam
 
-__all__ = ["insert_in_order", "insert_with_lookahead"]
+__all__ = ["SWITCH_INTERVAL_S", "insert_in_order", "insert_with_lookahead", "quick_switching"]
 
 #: Marks the end of the input.
 _END = object()
+#: The interpreter's thread switch interval while frames are pipelined [s]. Between its
+#: OpenCV calls the worker needs the GIL, and while the inserting thread runs Python it waits
+#: for the switch interval, 5 ms by default, each time: 1.03x bare ORB's wall time per frame
+#: at 1 200 frames against 1.01x with this (benches/RESULTS.md, "Issue 24").
+SWITCH_INTERVAL_S = 0.0005
+_switching = threading.Lock()
+_switching_users = [0, 0.0]  # pipelines running, the interval before the first
 
-Observe: TypeAlias = "Callable[[NDArray[np.uint8]], Observation]"
+
+@contextmanager
+def quick_switching() -> Iterator[None]:
+    """Lower the interpreter's switch interval (``sys.setswitchinterval``, process-wide) to at
+    most :data:`SWITCH_INTERVAL_S` while the block runs; the previous interval is restored
+    when the last of overlapping blocks ends."""
+    with _switching:
+        if _switching_users[0] == 0:
+            _switching_users[1] = sys.getswitchinterval()
+            sys.setswitchinterval(min(_switching_users[1], SWITCH_INTERVAL_S))
+        _switching_users[0] += 1
+    try:
+        yield
+    finally:
+        with _switching:
+            _switching_users[0] -= 1
+            if _switching_users[0] == 0:
+                sys.setswitchinterval(_switching_users[1])
+
+
+Observe: TypeAlias = "Callable[[NDArray[np.uint8], bool], Observation]"
 Insert: TypeAlias = (
     "Callable[[Observation, ArrayLike | gtsam.Pose2 | None, tuple[int, int] | None, "
     "ArrayLike | None, ArrayLike | None], int]"
@@ -31,11 +63,12 @@ def insert_with_lookahead(
     observe: Observe, insert: Insert, frames: Iterable[FrameInput]
 ) -> Iterator[int]:
     """Yield ``insert(observation, prior, source, wheel_odometry, wheel_sigmas)`` (the fields
-    of each of ``frames``) in order, with the next frame's ``observe`` running on a worker
-    thread meanwhile. ``frames`` is read one frame ahead of the insertions (nothing runs before
-    the first ``next``); when the next item is unusable or the input raises, the current frame
-    is still inserted before the error."""
-    with ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
+    of each of ``frames``) in order, with the next frame's ``observe(image, True)`` (features
+    only) running on a worker thread meanwhile. ``frames`` is read one frame ahead of the
+    insertions (nothing runs before the first ``next``); when the next item is unusable or the
+    input raises, the current frame is still inserted before the error. The switch interval
+    is lowered meanwhile (:func:`quick_switching`), until the generator ends or is closed."""
+    with quick_switching(), ThreadPoolExecutor(1, thread_name_prefix="gtslam-observe") as worker:
         items = iter(frames)
         ahead = _submit(worker, observe, next(items, _END))
         while ahead is not None:
@@ -56,7 +89,7 @@ def insert_in_order(
     same map, on one core)."""
     for item in frames:
         image = _checked(item).image
-        yield _insert(insert, observe(image() if callable(image) else image), item)
+        yield _insert(insert, observe(image() if callable(image) else image, False), item)
 
 
 def _checked(item: object) -> FrameInput:
@@ -73,7 +106,7 @@ def _submit(
         return None
     checked = _checked(item)
     image = checked.image
-    return checked, worker.submit(lambda: observe(image() if callable(image) else image))
+    return checked, worker.submit(lambda: observe(image() if callable(image) else image, True))
 
 
 def _insert(insert: Insert, observation: Observation, item: FrameInput) -> int:

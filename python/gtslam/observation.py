@@ -3,6 +3,7 @@ texture-signal data and the photometric check's thumbnail (:meth:`gtslam.Slam.ob
 
 from __future__ import annotations
 
+from dataclasses import replace
 from time import perf_counter
 
 import numpy as np
@@ -38,13 +39,13 @@ class Observer:
             camera,
         )
 
-    def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
+    def observe(self, image_bgr: NDArray[np.uint8], features_only: bool = False) -> Observation:
         """The image's observation (``TypeError`` for a non-uint8 array, :class:`FrameError`
-        for a wrong shape or size)."""
+        for a wrong shape or size); with ``features_only`` the ORB features alone, completed
+        by :meth:`take`."""
         start = perf_counter()
-        signal = self._config.policy.signal
         try:
-            signal.check(image_bgr)
+            self._config.policy.signal.check(image_bgr)
             # Converted (and rectified) once, for ORB and the thumbnail.
             gray, mask = feature_image(
                 camera_gray(image_bgr, self._camera), self._camera, self._view
@@ -53,14 +54,13 @@ class Observer:
             features = features_in(gray, self._view, self._config.orb, projection, mask)
         except ValueError as error:
             raise FrameError(str(error)) from error
-        counts, gray_png = signal.observe(image_bgr)
-        small = self._thumbnails(gray) if self._config.checks.enabled else None
         seconds = perf_counter() - start
-        return Observation(features, counts, gray_png, seconds, self._key, small, image_bgr)
+        found = Observation(features, None, None, seconds, self._key, None, image_bgr, gray)
+        return found if features_only else self._completed(found)
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
-        """``image_bgr``'s observation, or ``image_bgr`` itself when it is one made with this
-        observer's settings (``ValueError`` otherwise)."""
+        """``image_bgr``'s complete observation, or ``image_bgr`` itself (completed) when it is
+        one made with this observer's settings (``ValueError`` otherwise)."""
         if not isinstance(image_bgr, Observation):
             return self.observe(image_bgr)
         if image_bgr.maker != self._key:
@@ -68,4 +68,22 @@ class Observer:
                 "the observation was made for a different method, ORB, ground projection "
                 "or camera than this map's"
             )
-        return image_bgr
+        return self._completed(image_bgr)
+
+    def _completed(self, found: Observation) -> Observation:
+        """``found`` with the texture signal's data and the thumbnail (itself if it has them)."""
+        if found.feature_gray is None:
+            return found
+        assert found.image is not None, "an observation of features only keeps its image"
+        start = perf_counter()
+        counts, gray_png = self._config.policy.signal.observe(found.image)
+        small = self._thumbnails(found.feature_gray) if self._config.checks.enabled else None
+        seconds = found.seconds + perf_counter() - start
+        return replace(
+            found,
+            counts=counts,
+            gray_png=gray_png,
+            seconds=seconds,
+            thumbnail=small,
+            feature_gray=None,
+        )

@@ -180,7 +180,8 @@ class Observation:
     others), the PNG-compressed gray image the JIH method compares (``None`` for the others)
     and the seconds it took. ``maker`` identifies the settings it was made with;
     ``thumbnail`` is the gray thumbnail the photometric check compares (``None`` when the
-    checks are off)."""
+    checks are off). One made with ``features_only=True`` is not :attr:`complete`: its
+    signal data and thumbnail are made when it is inserted (or localised)."""
 
     features: Features
     counts: NDArray[np.uint64] | None
@@ -190,6 +191,13 @@ class Observation:
     thumbnail: Thumbnail | None = None
     #: The image observed (a reference, not a copy), for a :class:`MapObserver`.
     image: NDArray[np.uint8] | None = field(default=None, repr=False)
+    #: The image the features were found in, kept only until the observation is completed.
+    feature_gray: NDArray[np.uint8] | None = field(default=None, repr=False)
+
+    @property
+    def complete(self) -> bool:
+        """Whether the signal data and the thumbnail are made (not ``features_only``)."""
+        return self.feature_gray is None
 
 
 @dataclass(frozen=True, slots=True, eq=False)

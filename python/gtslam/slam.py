@@ -259,12 +259,12 @@ class Slam:
 
     # --- frames -----------------------------------------------------------------------------
 
-    def observe(self, image_bgr: NDArray[np.uint8]) -> Observation:
+    def observe(self, image_bgr: NDArray[np.uint8], features_only: bool = False) -> Observation:
         """What the method computes from ``image_bgr`` alone (ORB features on the floor, the
         texture signal's data); reads no map state, so it may run on another thread while
-        :meth:`insert_frame` inserts the previous frame. ``TypeError`` for a non-uint8 image,
-        :class:`FrameError` for a wrong shape or size."""
-        return self._observer.observe(image_bgr)
+        :meth:`insert_frame` inserts the previous frame; ``features_only``: the ORB features
+        alone, the rest made where it is inserted. Errors: :meth:`insert_frame`'s."""
+        return self._observer.observe(image_bgr, features_only)
 
     @serialised
     def insert_frame(

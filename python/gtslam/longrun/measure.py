@@ -32,6 +32,7 @@ from gtslam.config import Config
 from gtslam.driver import SourceFrame, first_frame_priors
 from gtslam.features import extract_features
 from gtslam.longrun.scenario import LongRunScenario
+from gtslam.lookahead import quick_switching
 from gtslam.place import Vocabulary
 from gtslam.slam import Observation, Slam
 from gtslam.synthetic.generate import Scene
@@ -251,7 +252,7 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
     orb = run.config.orb.create()
     truth: Poses = {}
     frame = 0
-    with ThreadPoolExecutor(1, thread_name_prefix="bench-observe") as worker:
+    with quick_switching(), ThreadPoolExecutor(1, thread_name_prefix="bench-observe") as worker:
         for session in range(len(scene.preset.frames)):
             slam.new_session(session)
             rendered = enumerate(scene_frames(scene, session))
@@ -268,7 +269,9 @@ def _feed_pipelined(scene: Scene, slam: Slam, run: ProfileRun, orb_every: int, b
                 if observation is None:
                     observation = slam.observe(image)
                 ahead = (
-                    None if following is None else worker.submit(slam.observe, following[1].load())
+                    None
+                    if following is None
+                    else worker.submit(slam.observe, following[1].load(), True)
                 )
                 prior = first_frame_priors(position, source)
                 frame_id = slam.insert_frame(observation, prior=prior)
