@@ -26,11 +26,17 @@ __all__ = ["SWITCH_INTERVAL_S", "insert_in_order", "insert_with_lookahead", "qui
 _END = object()
 #: The interpreter's thread switch interval while frames are pipelined [s]. Between its
 #: OpenCV calls the worker needs the GIL, and while the inserting thread runs Python it waits
-#: for the switch interval, 5 ms by default, each time: 1.03x bare ORB's wall time per frame
+#: for the switch interval, 5 ms by default, each time: 1.06x bare ORB's wall time per frame
 #: at 1 200 frames against 1.01x with this (benches/RESULTS.md, "Issue 24").
 SWITCH_INTERVAL_S = 0.0005
-_switching = threading.Lock()
-_switching_users = [0, 0.0]  # pipelines running, the interval before the first
+
+
+class _SwitchInterval:
+    """The pipelines running now and the interval before the first of them began."""
+
+    lock = threading.Lock()
+    users = 0
+    before = 0.0
 
 
 @contextmanager
@@ -38,18 +44,19 @@ def quick_switching() -> Iterator[None]:
     """Lower the interpreter's switch interval (``sys.setswitchinterval``, process-wide) to at
     most :data:`SWITCH_INTERVAL_S` while the block runs; the previous interval is restored
     when the last of overlapping blocks ends."""
-    with _switching:
-        if _switching_users[0] == 0:
-            _switching_users[1] = sys.getswitchinterval()
-            sys.setswitchinterval(min(_switching_users[1], SWITCH_INTERVAL_S))
-        _switching_users[0] += 1
+    state = _SwitchInterval
+    with state.lock:
+        if state.users == 0:
+            state.before = sys.getswitchinterval()
+            sys.setswitchinterval(min(state.before, SWITCH_INTERVAL_S))
+        state.users += 1
     try:
         yield
     finally:
-        with _switching:
-            _switching_users[0] -= 1
-            if _switching_users[0] == 0:
-                sys.setswitchinterval(_switching_users[1])
+        with state.lock:
+            state.users -= 1
+            if state.users == 0:
+                sys.setswitchinterval(state.before)
 
 
 Observe: TypeAlias = "Callable[[NDArray[np.uint8], bool], Observation]"

@@ -61,12 +61,11 @@ class Step:
         cls, status: OdometryStatus, fit: Registration, source: int = -1, fragment: int = 0
     ) -> Step:
         """The step of ``fit`` (its pose when it was usable and ``source`` is given)."""
-        if fit.estimate is None or source < 0:
-            return cls(status, fit.reason, fit.inliers, fit.matches, source, None, fragment)
-        x, y, theta = (float(v) for v in fit.estimate.pose)
-        return cls(
-            status, fit.reason, fit.inliers, fit.matches, source, (x, y, theta), fragment, fit
-        )
+        pose, accepted = None, None
+        if fit.estimate is not None and source >= 0:
+            x, y, theta = (float(v) for v in fit.estimate.pose)
+            pose, accepted = (x, y, theta), fit
+        return cls(status, fit.reason, fit.inliers, fit.matches, source, pose, fragment, accepted)
 
 
 class Odometry:

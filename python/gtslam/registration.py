@@ -320,10 +320,8 @@ class Registrar:
             first = first or Registration(count, None, reason, estimate.inliers, ncc)
             if reason == "support":
                 break
-            residual = np.linalg.norm(
-                points_query - transform_points(estimate.pose, points_train), axis=1
-            )
-            rest = residual >= config.estimator.ransac_threshold_m
+            threshold = config.estimator.ransac_threshold_m
+            rest = ~_within(points_query, points_train, estimate.pose, threshold)
             if np.count_nonzero(rest) < max(config.loop.min_matches, checks.min_inliers):
                 break
             points_query, points_train = points_query[rest], points_train[rest]
@@ -408,12 +406,21 @@ def explained(
     """The rows of ``query`` and ``train`` of the ``matches`` that the motion
     ``query_from_train`` explains within ``threshold_m`` [m] (the estimator's inlier
     threshold)."""
-    points_query, points_train = matches.points(query, train)
+    keep = _within(*matches.points(query, train), query_from_train, threshold_m)
+    return matches.query_idx[keep], matches.train_idx[keep]
+
+
+def _within(
+    points_query: NDArray[np.float64],
+    points_train: NDArray[np.float64],
+    query_from_train: ArrayLike,
+    threshold_m: float,
+) -> NDArray[np.bool_]:
+    """Which point pairs the motion ``query_from_train`` explains within ``threshold_m``."""
     residual = np.linalg.norm(
         points_query - transform_points(query_from_train, points_train), axis=1
     )
-    keep = residual < threshold_m
-    return matches.query_idx[keep], matches.train_idx[keep]
+    return np.asarray(residual < threshold_m)
 
 
 def robust_fit(
