@@ -26,6 +26,7 @@ from time import perf_counter
 
 import numpy as np
 from gtslam import Config, Dataset, Slam
+from gtslam.evaluation.rundata import ground_truth
 from gtslam.place import Vocabulary
 from gtslam.records import FrameEvent
 from gtslam.runner import dataset_vocabulary
@@ -81,7 +82,7 @@ def repetition(
     """One lockstep run: the observed map's frame work, the view's time per frame, the bare
     map's frame work, the view's time beyond the frames (its close and rerun's threads) and
     the ``.rrd`` size in bytes."""
-    truth = {s.session: s.poses() for s in dataset.sessions}
+    truth = ground_truth(dataset)
     timed = Timed(RerunObserver(dataset.camera, path=path, truth=truth))
     maps = [
         Slam(config, dataset.camera, vocabulary, observer=timed),

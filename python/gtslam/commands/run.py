@@ -451,11 +451,12 @@ def open_view(
     dataset's ground truth."""
     if not args.view and args.rerun is None:
         return None
+    from gtslam.evaluation.rundata import ground_truth
     from gtslam.view import RerunObserver, check_recording_path
 
     if args.rerun is not None:
         check_recording_path(args.rerun, args.overwrite)
-    truth = None if dataset is None else {s.session: s.poses() for s in dataset.sessions}
+    truth = None if dataset is None else ground_truth(dataset)
     return RerunObserver(camera, spawn=args.view, path=args.rerun, truth=truth)
 
 

@@ -38,7 +38,7 @@ def add_parser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) 
 def run(args: argparse.Namespace) -> int:
     """Replay the map."""
     from gtslam.dataset import Dataset
-    from gtslam.view import check_recording_path, recording_stream, replay_map
+    from gtslam.view import check_recording_path, close_stream, recording_stream, replay_map
 
     if args.rerun is not None:
         check_recording_path(args.rerun, args.overwrite)
@@ -47,8 +47,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         count = replay_map(args.map, stream, dataset, progress=not args.no_progress)
     finally:
-        stream.flush()
-        stream.disconnect()
+        close_stream(stream)
     log.info(
         "replayed %d frames of %s%s", count, args.map, f" to {args.rerun}" if args.rerun else ""
     )

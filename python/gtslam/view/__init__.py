@@ -5,7 +5,7 @@
 
 from __future__ import annotations
 
-from gtslam.view.live import RerunObserver, check_recording_path, recording_stream
+from gtslam.view.live import RerunObserver, check_recording_path, close_stream, recording_stream
 from gtslam.view.replay import replay_map, stored_events
 from gtslam.view.scene import REASON_COLOURS, TIMELINE, Scene, blueprint
 
@@ -16,6 +16,7 @@ __all__ = [
     "Scene",
     "blueprint",
     "check_recording_path",
+    "close_stream",
     "recording_stream",
     "replay_map",
     "stored_events",

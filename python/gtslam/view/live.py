@@ -17,15 +17,13 @@ from gtslam.errors import ConfigError, OutputError
 from gtslam.records import FrameEvent
 from gtslam.view.scene import Scene, blueprint
 
-__all__ = ["RerunObserver", "check_recording_path", "recording_stream"]
+__all__ = ["RerunObserver", "check_recording_path", "close_stream", "recording_stream"]
 
 #: The rerun application id of gtslam's recordings.
 APPLICATION_ID = "gtslam"
 
 
-def recording_stream(
-    spawn: bool, path: str | PathLike[str] | None, recording_id: str | None = None
-) -> Any:
+def recording_stream(spawn: bool, path: str | PathLike[str] | None) -> Any:
     """A rerun recording stream with gtslam's layout, sent to a newly spawned viewer
     (``spawn``), to the ``.rrd`` file ``path``, or both.
 
@@ -41,7 +39,7 @@ def recording_stream(
         raise ConfigError("the live view needs rerun: pip install 'gtslam[view]'") from None
     if not spawn and path is None:
         raise ConfigError("a live view needs a viewer to spawn or an .rrd file to record to")
-    stream = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+    stream = rr.RecordingStream(APPLICATION_ID)
     sinks: list[Any] = []
     if path is not None:
         check_recording_path(path, overwrite=True)
@@ -51,6 +49,12 @@ def recording_stream(
         sinks.append(rr.GrpcSink())
     stream.set_sinks(*sinks, default_blueprint=blueprint())
     return stream
+
+
+def close_stream(stream: Any) -> None:
+    """Write what ``stream`` (:func:`recording_stream`) holds and close its sinks."""
+    stream.flush()
+    stream.disconnect()
 
 
 def check_recording_path(path: str | PathLike[str], overwrite: bool) -> None:
@@ -107,20 +111,22 @@ class RerunObserver:
             stream, camera, truth, image_scale, jpeg_quality, batch_frames, batch_seconds
         )
         self.seconds = 0.0
-        self.frames = 0
 
     def frame_inserted(self, event: FrameEvent) -> None:
         """Log the frame just inserted (:class:`~gtslam.records.MapObserver`)."""
         start = perf_counter()
         self._scene.log(event)
         self.seconds += perf_counter() - start
-        self.frames += 1
+
+    @property
+    def frames(self) -> int:
+        """How many frames it has been shown."""
+        return self._scene.frames
 
     def close(self) -> None:
         """Send everything logged so far, write it and close the recording's sinks."""
         self._scene.flush()
-        self._scene.stream.flush()
-        self._scene.stream.disconnect()
+        close_stream(self._scene.stream)
 
     def __enter__(self) -> RerunObserver:
         return self

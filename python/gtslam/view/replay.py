@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import closing
+from functools import partial
 from os import PathLike
 
 import numpy as np
@@ -62,10 +63,9 @@ def stored_events(store: MapStore, dataset: Dataset | None = None) -> Iterator[F
                 source, item.features, config.matcher.ratio, config.matcher.method
             )
             inliers = explained(matches, source, item.features, record.step, threshold)[1]
-        snapshot = {
-            session: np.array(poses, dtype=np.float64).reshape(-1, 3)
-            for session, poses in estimates.items()
-        }
+        # The estimates as they stood: each session's list is only ever appended to, so its
+        # length now is enough, and the arrays are made only when the view asks.
+        lengths = {session: len(poses) for session, poses in estimates.items()}
         yield FrameEvent(
             record,
             _image(dataset, record.source) if dataset is not None else None,
@@ -75,8 +75,18 @@ def stored_events(store: MapStore, dataset: Dataset | None = None) -> Iterator[F
             item.pose,
             item.part,
             tuple(sorted(floating)),
-            lambda snapshot=snapshot: snapshot,  # type: ignore[misc]
+            partial(_snapshot, estimates, lengths),
         )
+
+
+def _snapshot(
+    estimates: dict[int, list[tuple[float, float, float]]], lengths: dict[int, int]
+) -> dict[int, NDArray[np.float64]]:
+    """Each session's first ``lengths[session]`` estimates as an ``(N, 3)`` array."""
+    return {
+        session: np.array(estimates[session][:count], dtype=np.float64).reshape(-1, 3)
+        for session, count in lengths.items()
+    }
 
 
 def _image(dataset: Dataset, source: tuple[int, int] | None) -> NDArray[np.uint8]:
@@ -97,7 +107,6 @@ def replay_map(
     stream: object,
     dataset: Dataset | None = None,
     progress: bool = True,
-    image_scale: float = 0.25,
 ) -> int:
     """Replay the map file ``path`` into the rerun recording ``stream``
     (:func:`gtslam.view.recording_stream`): every stored frame (:func:`stored_events`), then,
@@ -113,13 +122,12 @@ def replay_map(
     """
     from tqdm import tqdm
 
+    from gtslam.evaluation.rundata import ground_truth
     from gtslam.slam import Slam
 
-    truth = None
-    if dataset is not None:
-        truth = {session.session: session.poses() for session in dataset.sessions}
+    truth = None if dataset is None else ground_truth(dataset)
     with closing(MapStore.open(path, readonly=True)) as store:
-        scene = Scene(stream, store.camera, truth, image_scale)
+        scene = Scene(stream, store.camera, truth)
         count = 0
         try:
             events = stored_events(store, dataset)

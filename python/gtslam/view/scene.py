@@ -24,6 +24,7 @@ batches as columns, which costs a fraction of a ``log`` call per frame.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Mapping
 from time import perf_counter
@@ -34,7 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from gtslam.camera import Camera
-from gtslam.records import FrameEvent, LoopRecord, Reason
+from gtslam.records import FrameEvent, FrameRecord, LoopRecord, Reason
 from gtslam.se2 import transform_points
 
 __all__ = ["REASON_COLOURS", "TIMELINE", "Scene", "blueprint"]
@@ -66,6 +67,8 @@ TRUTH_COLOUR = (150, 150, 150)
 KEYPOINT_COLOUR, INLIER_COLOUR = (255, 220, 0), (46, 204, 64)
 #: Every session's estimates are drawn again after at least this many frames.
 ESTIMATE_FRAMES = 25
+#: ... or this share of the frames logged so far, whichever is more.
+ESTIMATE_SHARE = 0.02
 
 
 def blueprint(playback_speed: float | None = None) -> Any:
@@ -197,9 +200,9 @@ class Scene:
     The per-frame entities are buffered and sent together once ``batch_frames`` frames are
     buffered or ``batch_seconds`` have passed since the last send, whichever comes first
     (what the viewer shows lags the map by that much at most). Every session's estimates
-    are drawn again once ``estimate_share`` of the frames so far, and at least
+    are drawn again once :data:`ESTIMATE_SHARE` of the frames so far, and at least
     :data:`ESTIMATE_FRAMES`, came since they last were, and at :meth:`flush`: a map of ``n``
-    frames costs ``O(n)`` per redraw and about ``log(n) / estimate_share`` redraws in all.
+    frames costs ``O(n)`` per redraw and about ``log(n) / ESTIMATE_SHARE`` redraws in all.
     Call :meth:`flush` at the end.
     """
 
@@ -212,7 +215,6 @@ class Scene:
         jpeg_quality: int = 80,
         batch_frames: int = 25,
         batch_seconds: float = 1.0,
-        estimate_share: float = 0.02,
     ) -> None:
         if not 0 < image_scale <= 1:
             raise ValueError(f"image_scale must be in (0, 1], got {image_scale}")
@@ -222,8 +224,6 @@ class Scene:
             raise ValueError(f"batch_frames must be at least 1, got {batch_frames}")
         if not (math.isfinite(batch_seconds) and batch_seconds >= 0):
             raise ValueError(f"batch_seconds must be a number >= 0, got {batch_seconds}")
-        if not 0 <= estimate_share <= 1:
-            raise ValueError(f"estimate_share must be in [0, 1], got {estimate_share}")
         self.stream = stream
         outline = camera.footprint()
         self._footprint = np.vstack([outline, outline[:1]])
@@ -231,7 +231,6 @@ class Scene:
         self._scale = image_scale
         self._jpeg = [int(cv2.IMWRITE_JPEG_QUALITY), int(jpeg_quality)]
         self._batch_frames, self._batch_seconds = batch_frames, batch_seconds
-        self._estimate_share = estimate_share
         self._batch = _Batch()
         self._sent = perf_counter()
         self._floating: tuple[int, ...] = ()
@@ -265,6 +264,11 @@ class Scene:
         for entity, style in styles.items():
             self.stream.log(entity, style, static=True)
 
+    @property
+    def frames(self) -> int:
+        """How many frames were logged."""
+        return self._frames
+
     def log(self, event: FrameEvent) -> None:
         """Log one inserted frame."""
         batch, record = self._batch, event.record
@@ -290,12 +294,13 @@ class Scene:
             batch.scalar("odometry/inliers", frame, record.inliers)
             batch.scalar("odometry/matches", frame, record.matches)
         batch.scalar("fragments/floating", frame, len(event.floating))
-        self._events(event)
+        poses = functools.cache(event.poses)  # computed at most once for this frame
+        self._events(event, poses)
         self._frames += 1
         batch.frames += 1
-        due = max(ESTIMATE_FRAMES, math.ceil(self._estimate_share * self._frames))
+        due = max(ESTIMATE_FRAMES, math.ceil(ESTIMATE_SHARE * self._frames))
         if self._frames - self._drawn_at >= due:
-            self._estimates(frame, event.poses())
+            self._estimates(frame, poses())
         if batch.frames >= self._batch_frames or perf_counter() - self._sent >= self._batch_seconds:
             self._send()
 
@@ -332,7 +337,7 @@ class Scene:
         drawn = _estimate(self._drawn, self._rows, frame)
         return drawn if drawn is not None else self._inserted.get(frame)
 
-    def _new_session(self, record: Any) -> None:
+    def _new_session(self, record: FrameRecord) -> None:
         """A session's first frame: its ground truth drawn whole (when known)."""
         self._sessions.add(record.session)
         session = record.source[0] if record.source is not None else record.session
@@ -376,7 +381,9 @@ class Scene:
         array = np.array(strips, np.float64).reshape(-1, 2, 2)
         return array, np.array(colours, np.uint32), labels
 
-    def _events(self, event: FrameEvent) -> None:
+    def _events(
+        self, event: FrameEvent, poses: Callable[[], dict[int, NDArray[np.float64]]]
+    ) -> None:
         record = event.record
         lines: list[tuple[str, str]] = []
         if record.odometry == "fragment":
@@ -395,10 +402,9 @@ class Scene:
             self._first.setdefault(event.part, record.frame)
         gone = sorted(set(self._floating) - set(event.floating))
         if gone:
-            poses = event.poses()
             for fragment in gone:
                 first = self._first.get(fragment)
-                attached = first is not None and _estimate(poses, self._rows, first) is not None
+                attached = first is not None and _estimate(poses(), self._rows, first) is not None
                 fate = "attached to the map" if attached else "dropped with its session's map"
                 lines.append(("INFO", f"fragment {fragment} {fate} at frame {record.frame}"))
         self._floating = event.floating
