@@ -123,12 +123,17 @@ def _check_output(out: Path) -> None:
     from gtslam.errors import OutputError
     from gtslam.files import file_kind
 
-    for path in (out, out.with_name(out.stem + "_mask.png")):
+    for path in (out, _mask_path(out)):
         kind = file_kind(path)
         if kind not in (None, "file"):
             raise OutputError(f"{path} is {kind}; gtslam mosaic replaces only a regular file")
     if not out.parent.is_dir():
         raise OutputError(f"{out}: the folder {out.parent} does not exist")
+
+
+def _mask_path(out: Path) -> Path:
+    """Where ``--compare`` writes the change mask beside ``out``."""
+    return out.with_name(out.stem + "_mask.png")
 
 
 def _check_sessions(
@@ -159,16 +164,14 @@ def _kld_wear(
     """The wear grid of ``session`` from the KLD scores in ``frames.csv`` beside the poses
     file, and why there is none."""
     from gtslam.evaluation.mosaics import session_wear
-    from gtslam.evaluation.rundata import read_columns
+    from gtslam.evaluation.rundata import per_session, read_columns
 
     frames = source.parent / "frames.csv"
     if not frames.is_file():
         return None, f"{frames} does not exist"
     try:
-        columns = read_columns(frames)
-        rows = np.flatnonzero(columns["session"] == session)
-        rows = rows[np.argsort(columns["frame"][rows], kind="stable")]
-        scores = np.asarray(columns["kld"][rows], np.float64)
+        found = per_session(read_columns(frames), ("kld",)).get(session)
+        scores = np.empty(0) if found is None else found[:, 0]
     except (KeyError, ValueError, IndexError, OSError) as error:
         return None, f"{frames} cannot be read ({error})"
     wear = session_wear(dataset.camera, poses, scores, cell_m)
@@ -182,7 +185,7 @@ def run(args: argparse.Namespace) -> int:
     from gtslam.dataset import Dataset
     from gtslam.errors import ConfigError
     from gtslam.evaluation import plots
-    from gtslam.evaluation.mosaics import change_figure
+    from gtslam.evaluation.mosaics import change_figure, write_change_mask
     from gtslam.files import write_file
     from gtslam.mosaic import (
         MosaicGrid,
@@ -224,23 +227,15 @@ def run(args: argparse.Namespace) -> int:
     before = build_mosaic(dataset, poses, grid, [first], progress=progress)
     after = build_mosaic(dataset, poses, grid, [last], progress=progress)
     change = compare_mosaics(before, after)
-    mask_path = out.with_name(out.stem + "_mask.png")
-    write_png(mask_path, change.mask.astype(np.uint8) * 255, "change mask")
+    mask_path = _mask_path(out)
+    write_change_mask(mask_path, change)
     wear, missing = _kld_wear(dataset, poses[last], args.poses, last, args.wear_cell)
     if wear is None:
         log.warning(
             "no KLD wear map beside the change map: %s; drawing the comparison alone", missing
         )
-    figure = change_figure(
-        change,
-        after,
-        wear,
-        f"KLD of session {last}'s frames, mean per {args.wear_cell:g} m cell",
-        f"Session {last} against session {first}: changed in magenta\n"
-        f"({change.changed_fraction:.1%} of the floor both saw"
-        + ("" if wear is not None else "; no KLD scores in the run")
-        + ")",
-    )
+    note = "" if wear is not None else "; no KLD scores in the run"
+    figure = change_figure(change, after, wear, args.wear_cell, note)
     write_file(out, plots.figure_png(figure), "change map")
     log.info("wrote %s and %s: %r", out, mask_path, change)
     return 0

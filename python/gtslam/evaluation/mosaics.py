@@ -89,14 +89,26 @@ def session_wear(
 
 
 def change_figure(
-    change: ChangeMap, later: Mosaic, wear: WearGrid | None, wear_title: str, title: str
+    change: ChangeMap, later: Mosaic, wear: WearGrid | None, cell_m: float, note: str = ""
 ) -> Figure:
-    """The later mosaic with the changed pixels tinted beside the wear map (``None``: the
-    change map alone), both cropped to where the mosaics were compared."""
+    """The later mosaic with the changed pixels tinted beside the wear map of ``cell_m``
+    cells (``None``: the change map alone), both cropped to where the mosaics were compared,
+    titled with the sessions and the changed share (and ``note``)."""
     rows, columns = _covered_window(change.common if change.common.any() else later.covered)
     tinted = tint_changes(later.image[rows, columns], change.mask[rows, columns])
     bounds = later.grid.window(rows, columns).bounds_m
+    first, last = (", ".join(map(str, s)) for s in change.sessions)
+    title = (
+        f"Session {last} against session {first}: changed in magenta\n"
+        f"({change.changed_fraction:.1%} of the floor both saw{note})"
+    )
+    wear_title = f"KLD of session {last}'s frames, mean per {cell_m:g} m cell"
     return plots.change_map_figure(_display(tinted), bounds, title, wear, wear_title)
+
+
+def write_change_mask(path: Path, change: ChangeMap) -> None:
+    """Write ``change.mask`` as a black-and-white PNG on the mosaics' grid."""
+    write_png(path, change.mask.astype(np.uint8) * 255, "change mask")
 
 
 def choose_run(runs: Sequence[RunData], document: Mapping[str, Any]) -> RunData | None:
@@ -172,17 +184,10 @@ def report_mosaics(
     if len(placed) > 1:
         first, last = placed[0], placed[-1]
         change = compare_mosaics(mosaics[first], mosaics[last])
-        write_png(out / paths.CHANGE_MASK_PNG, change.mask.astype(np.uint8) * 255, "change mask")
+        write_change_mask(out / paths.CHANGE_MASK_PNG, change)
         kld = run.kld.get(last) if scored else None
         wear = session_wear(dataset.camera, poses[last], kld, cell_m)
-        figure = change_figure(
-            change,
-            mosaics[last],
-            wear,
-            f"KLD of session {last}'s frames, mean per {cell_m:g} m cell",
-            f"Session {last} against session {first}: changed in magenta\n"
-            f"({change.changed_fraction:.1%} of the floor both saw)",
-        )
+        figure = change_figure(change, mosaics[last], wear, cell_m)
         plots.save_figure(figure, out / paths.CHANGE_PNG)
         summary["compare"] = {
             "sessions": [first, last],
@@ -191,6 +196,5 @@ def report_mosaics(
             "gains": list(change.gains),
             "wear_map": wear is not None,
         }
-    summary["seconds"] = time.perf_counter() - started
-    log.debug("report mosaics in %.1f s", summary["seconds"])
+    log.debug("report mosaics in %.1f s", time.perf_counter() - started)
     return summary

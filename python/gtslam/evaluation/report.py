@@ -107,7 +107,7 @@ def write_report(
     wear: Mapping[str, Any],
     timing: Mapping[str, Mapping[str, NDArray[np.float64]]],
     options: EvaluationOptions,
-    mosaics: Mapping[str, Any] | None = None,
+    mosaics: Mapping[str, Any] | None,
 ) -> None:
     """Write ``out/report.md`` from the evaluation's results (figures already drawn;
     ``mosaics``: :func:`gtslam.evaluation.mosaics.report_mosaics`'s summary)."""

@@ -22,6 +22,7 @@ __all__ = [
     "Columns",
     "RunData",
     "ground_truth",
+    "per_session",
     "read_columns",
 ]
 
@@ -63,7 +64,7 @@ def read_columns(path: Path) -> Columns:
     return columns
 
 
-def _per_session(columns: Columns, names: Sequence[str]) -> dict[int, NDArray[np.float64]]:
+def per_session(columns: Columns, names: Sequence[str]) -> dict[int, NDArray[np.float64]]:
     """Group columns ``names`` by session, rows ordered by frame."""
     out: dict[int, NDArray[np.float64]] = {}
     for session in np.unique(columns["session"]):
@@ -98,11 +99,11 @@ class RunData:
             name or directory.name,
             directory,
             Config.from_toml(directory / "config.toml"),
-            _per_session(read_columns(directory / "poses.csv"), poses),
-            _per_session(read_columns(directory / "poses_final.csv"), poses),
+            per_session(read_columns(directory / "poses.csv"), poses),
+            per_session(read_columns(directory / "poses_final.csv"), poses),
             read_columns(directory / "loops.csv"),
             read_columns(directory / "times.csv"),
-            {s: v[:, 0] for s, v in _per_session(frames, ("kld",)).items()},
+            {s: v[:, 0] for s, v in per_session(frames, ("kld",)).items()},
             frames,
         )
 

@@ -147,8 +147,9 @@ class _Images:
     def get(self, frames: Sequence[Frame], pool: ThreadPoolExecutor) -> list[NDArray[np.uint8]]:
         """The shrunk images of ``frames`` (decoded on ``pool``'s threads when not cached)."""
         keys = [(frame.session, frame.index) for frame in frames]
-        missing = {key: frame for key, frame in zip(keys, frames, strict=True)}
-        missing = {key: frame for key, frame in missing.items() if key not in self._cache}
+        missing = {
+            key: frame for key, frame in zip(keys, frames, strict=True) if key not in self._cache
+        }
         for key, image in zip(missing, pool.map(self._load, missing.values()), strict=True):
             self._cache[key] = image
             self._bytes += image.nbytes

@@ -62,20 +62,14 @@ _GAIN_FLOOR_DN = 12.0
 class ChangeMap:
     """Where the later mosaic differs from the earlier one on their common ``grid``.
 
-    ``mask`` ``(rows, columns)`` bool: changed; ``score`` float32: the colour difference
-    [DN] after smoothing and gain (0 outside ``common``); ``common`` bool: where both mosaics
-    cover the floor and were compared; ``gains`` the later mosaic's per-channel gain (B, G, R)
-    against the earlier; ``sessions`` the earlier and later mosaics' sessions; the parameters
-    used (``threshold_dn``, ``smooth_mm``, ``clean_mm``)."""
+    ``mask`` ``(rows, columns)`` bool: changed; ``common`` bool: where both mosaics cover
+    the floor and were compared; ``gains`` the later mosaic's per-channel gain (B, G, R)
+    against the earlier; ``sessions`` the earlier and later mosaics' sessions."""
 
     mask: NDArray[np.bool_]
-    score: NDArray[np.float32]
     common: NDArray[np.bool_]
     gains: tuple[float, float, float]
     sessions: tuple[tuple[int, ...], tuple[int, ...]]
-    threshold_dn: float
-    smooth_mm: float
-    clean_mm: float
 
     @property
     def changed_fraction(self) -> float:
@@ -223,7 +217,6 @@ def compare_mosaics(
         else None
     )
     mask = np.zeros(grid.shape, bool)
-    score = np.zeros(grid.shape, np.float32)
     common = np.zeros(grid.shape, bool)
     for rows, columns in grid_tiles:
         a, b, shared, inner = tiles.read(rows, columns)
@@ -234,18 +227,8 @@ def compare_mosaics(
             changed = np.asarray(cv2.morphologyEx(changed, cv2.MORPH_OPEN, kernel), np.uint8)
             changed = np.asarray(cv2.morphologyEx(changed, cv2.MORPH_CLOSE, kernel), np.uint8)
         mask[rows, columns] = (changed[inner] > 0) & shared[inner]
-        score[rows, columns] = distance[inner]
         common[rows, columns] = shared[inner]
-    return ChangeMap(
-        mask,
-        score,
-        common,
-        gains,
-        (before.sessions, after.sessions),
-        threshold_dn,
-        smooth_mm,
-        clean_mm,
-    )
+    return ChangeMap(mask, common, gains, (before.sessions, after.sessions))
 
 
 def tint_changes(

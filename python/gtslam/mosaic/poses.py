@@ -13,11 +13,9 @@ from numpy.typing import NDArray
 
 from gtslam.dataset import Dataset
 from gtslam.errors import DatasetError
+from gtslam.runner import POSE_COLUMNS  # the columns a poses file must have
 
 __all__ = ["POSE_COLUMNS", "read_poses"]
-
-#: The columns a poses file must have (``gtslam run``'s ``poses_final.csv``).
-POSE_COLUMNS = ("session", "frame", "x", "y", "theta")
 
 
 def _number(text: str, where: str, column: str) -> float:

@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from gtslam.synthetic.surface import Floor, smooth_noise
+from gtslam.synthetic.surface import Floor, smooth_noise, world_from_texel
 
 
 @dataclass(frozen=True, slots=True)
@@ -247,9 +247,7 @@ class ChangeMask:
 
     def world_from_texel(self) -> NDArray[np.float64]:
         """3x3 matrix taking texel-centre coordinates ``(c, r, 1)`` to world ``(x, y, 1)`` [m]."""
-        s = self.texel_m
-        x0, y0 = self.origin_m
-        return np.array([[s, 0.0, x0 + 0.5 * s], [0.0, s, y0 + 0.5 * s], [0.0, 0.0, 1.0]])
+        return world_from_texel(self.texel_m, self.origin_m)
 
 
 def _visible(before: NDArray[np.uint8], after: NDArray[np.uint8]) -> NDArray[np.bool_]:

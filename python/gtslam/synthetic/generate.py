@@ -87,12 +87,7 @@ class Scene:
         if session < self._changed - 1:
             raise RuntimeError(f"session {session} requested after session {self._changed - 1}")
         if self._floor is None:
-            self._floor = make_floor(
-                *self.preset.floor_m,
-                self.preset.texel_m,
-                np.random.default_rng(self._floor_seed),
-                self.preset.floor_style,
-            )
+            self._floor = self._bare_floor()
         while self._changed <= session:
             apply_change(self._floor, self.changes[self._changed])
             self._changed += 1
@@ -103,13 +98,17 @@ class Scene:
         first: since the bare floor), :class:`~gtslam.synthetic.changes.ChangeMask`. The floor
         is painted again from its seed without rendering, on a copy of its own: the scene's
         floor and the images it renders are not touched."""
-        floor = make_floor(
+        floor = self._bare_floor()
+        return [change_mask(floor, change, k) for k, change in enumerate(self.changes)]
+
+    def _bare_floor(self) -> Floor:
+        """The floor painted from its seed, before any session's changes."""
+        return make_floor(
             *self.preset.floor_m,
             self.preset.texel_m,
             np.random.default_rng(self._floor_seed),
             self.preset.floor_style,
         )
-        return [change_mask(floor, change, k) for k, change in enumerate(self.changes)]
 
     def wheel_odometry(
         self, session: int, model: WheelModel | None = None

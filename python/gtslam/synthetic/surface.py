@@ -16,6 +16,14 @@ __all__ = ["RELIEF_SCALE", "Floor", "smooth_noise"]
 RELIEF_SCALE = 180.0
 
 
+def world_from_texel(texel_m: float, origin_m: tuple[float, float]) -> NDArray[np.float64]:
+    """3x3 matrix taking the centres ``(c, r, 1)`` of texels of side ``texel_m`` laid from
+    ``origin_m`` (rows growing with world y) to world ``(x, y, 1)`` [m]."""
+    s = texel_m
+    x0, y0 = origin_m
+    return np.array([[s, 0.0, x0 + 0.5 * s], [0.0, s, y0 + 0.5 * s], [0.0, 0.0, 1.0]])
+
+
 @dataclass(frozen=True, eq=False)
 class Floor:
     """A floor texture lying in the world plane z = 0.
@@ -50,9 +58,7 @@ class Floor:
 
     def world_from_texel(self) -> NDArray[np.float64]:
         """3x3 matrix taking texel-centre coordinates ``(c, r, 1)`` to world ``(x, y, 1)`` [m]."""
-        s = self.texel_m
-        x0, y0 = self.origin_m
-        return np.array([[s, 0.0, x0 + 0.5 * s], [0.0, s, y0 + 0.5 * s], [0.0, 0.0, 1.0]])
+        return world_from_texel(self.texel_m, self.origin_m)
 
     def texel_from_world(self) -> NDArray[np.float64]:
         """3x3 matrix taking world ``(x, y, 1)`` [m] to texel coordinates ``(c, r, 1)``."""
