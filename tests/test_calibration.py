@@ -233,8 +233,15 @@ def test_run_with_camera_and_mount(
     assert main([*args, "--out", str(tmp_path / "a")]) == 0
     mount = ",".join(f"{v:.12g}" for v in mount_values(distorted_dataset.camera.T_RC))
     assert main([*args, "--mount", mount, "--out", str(tmp_path / "b")]) == 0
-    first = (tmp_path / "a" / "poses.csv").read_text()
-    assert first == (tmp_path / "b" / "poses.csv").read_text()
+    # The same mounting, to the 12 digits written (T_RC within 1e-15): the same trajectory.
+    first, second = (
+        np.genfromtxt(tmp_path / run / "poses.csv", delimiter=",", skip_header=1)
+        for run in ("a", "b")
+    )
+    assert first.shape == second.shape
+    assert np.isfinite(first[:, 2:]).any()
+    assert np.array_equal(np.isnan(first), np.isnan(second))
+    assert np.allclose(first, second, rtol=0, atol=1e-9, equal_nan=True)
     assert main([*args, "--mount", "1,2,3", "--out", str(tmp_path / "c")]) == 1
     assert "six comma-separated numbers" in caplog.text
     wrong = tmp_path / "wrong.yaml"

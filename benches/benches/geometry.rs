@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 use gtslam_bench::SplitMix64;
 use gtslam_geometry::{
     footprint, overlap_area, overlap_areas, simple_overlap_area, Distortion, FloorCamera,
-    Intrinsics, Lens, LensModel, ProjectionMode,
+    Intrinsics, Lens, LensModel, ProjectionMode, RemapTable,
 };
 use nalgebra::{Matrix3, Matrix4, Point2};
 
@@ -126,5 +126,47 @@ fn bench_lens(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, bench_projection, bench_overlap, bench_lens);
+/// The wide lens's rectification of a 1266 x 711 gray image: one image over and over (in the
+/// cache) and 16 images in turn (as a camera delivers them, from memory).
+fn bench_remap(c: &mut Criterion) {
+    let k = Matrix3::new(918.6, 0.0, 633.8, 0.0, 919.9, 353.1, 0.0, 0.0, 1.0);
+    let distortion = Distortion::new(LensModel::Pinhole, &[-0.3, 0.1, 0.0005, -0.0003])
+        .expect("valid coefficients");
+    let lens = Lens::new(Intrinsics::new(&k).expect("valid K"), distortion).expect("no skew");
+    let (w, h) = (WIDTH as usize, HEIGHT as usize);
+    let ideal: Vec<Point2<f64>> = (0..w * h)
+        .map(|i| Point2::new((i % w) as f64, (i / w) as f64))
+        .collect();
+    let observed = lens
+        .distort_pixels(&ideal)
+        .expect("the lens maps every ideal pixel");
+    let map_u: Vec<f32> = observed.iter().map(|p| p.x as f32).collect();
+    let map_v: Vec<f32> = observed.iter().map(|p| p.y as f32).collect();
+    let table = RemapTable::new(&map_u, &map_v, w, h, w, h).expect("valid map");
+    let mut rng = SplitMix64::new(3);
+    let images: Vec<Vec<u8>> = (0..16)
+        .map(|_| (0..w * h).map(|_| (256.0 * rng.uniform()) as u8).collect())
+        .collect();
+    let mut output = vec![0; w * h];
+    let mut group = c.benchmark_group("remap_1266x711");
+    group.bench_function("cached_image", |b| {
+        b.iter(|| table.remap(black_box(&images[0]), &mut output));
+    });
+    let mut next = 0;
+    group.bench_function("images_in_turn", |b| {
+        b.iter(|| {
+            next = (next + 1) % images.len();
+            table.remap(black_box(&images[next]), &mut output)
+        });
+    });
+    group.finish();
+}
+
+criterion_group!(
+    benches,
+    bench_projection,
+    bench_overlap,
+    bench_lens,
+    bench_remap
+);
 criterion_main!(benches);

@@ -2,7 +2,9 @@
 ``--preset``) run with the lens known and images rectified before ORB (the default), with the
 keypoints undistorted instead (``ground.undistort = "keypoints"``), with the lens ignored
 (``camera_distortion.txt`` removed), and the same set rendered through the rectified pinhole
-camera with the same ``K`` (``gtslam synth --rectified``). Reports the evaluation's position
+camera with the same ``K`` (``gtslam synth --rectified``); ``image-opencv`` rectifies with
+``cv2.remap``'s fixed-point maps instead of the Rust ``RemapTable`` (what gtslam did before
+it), to show the table loses nothing; ``--variants`` picks some. Reports the evaluation's position
 RMSE (per-session snapshots, as the README's tables), the share of frames located, the share of
 true odometry steps accepted and the median position error of the accepted steps (a measure
 with far less spread than the RMSE, which one session's drift dominates), per seed and as
@@ -18,20 +20,57 @@ import csv
 import math
 import shutil
 import statistics
+from collections.abc import Iterator
+from contextlib import contextmanager, nullcontext
+from functools import cache
 from pathlib import Path
 
+import cv2
 import numpy as np
+from gtslam import rectify
+from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.dataset import Dataset
 from gtslam.evaluation.rundata import ground_truth
 from gtslam.layout import CAMERA_DISTORTION_FILE
+from gtslam.lens import Distortion
 from gtslam.runner import dataset_vocabulary, run_dataset
 from gtslam.se2 import between
 from gtslam.synthetic import generate_dataset
 from numpy.typing import NDArray
 from run_scores import scored_run
 
-VARIANTS = ("image", "keypoints", "ignored", "rectified")
+VARIANTS = ("image", "image-opencv", "keypoints", "ignored", "rectified")
+
+
+@cache
+def _opencv_maps(
+    K_bytes: bytes, width: int, height: int, distortion: Distortion
+) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
+    K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height))
+    observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
+    map_u, map_v = (observed[:, k].reshape(u.shape).astype(np.float32) for k in (0, 1))
+    fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
+    return np.asarray(fixed), np.asarray(fraction)
+
+
+@contextmanager
+def opencv_rectification() -> Iterator[None]:
+    """``gtslam.rectify.rectified`` done by ``cv2.remap`` with fixed-point maps meanwhile."""
+
+    def with_opencv(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
+        if camera.distortion is None:
+            return gray
+        maps = _opencv_maps(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+        return np.asarray(cv2.remap(gray, *maps, cv2.INTER_LINEAR), np.uint8)
+
+    original = rectify.rectified
+    rectify.rectified = with_opencv
+    try:
+        yield
+    finally:
+        rectify.rectified = original
 
 
 def run_variant(dataset: Dataset, config: Config, out: Path) -> dict[str, float]:
@@ -66,10 +105,13 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3])
     parser.add_argument("--preset", default="small-distorted")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     args = parser.parse_args()
+    if "rectified" not in args.variants:
+        parser.error("--variants must include rectified (the ratios' reference)")
     base = Config.default("kld")
     keypoints = Config.from_dict({"ground": {"undistort": "keypoints"}}, base)
-    table: dict[str, list[dict[str, float]]] = {v: [] for v in VARIANTS}
+    table: dict[str, list[dict[str, float]]] = {v: [] for v in args.variants}
     for seed in args.seeds:
         root = args.out / f"seed{seed}"
         lens = generate_dataset(root / "lens", args.preset, seed, overwrite=True, progress=False)
@@ -83,15 +125,19 @@ def main() -> None:
         (ignored_root / CAMERA_DISTORTION_FILE).unlink()
         runs = {
             "image": (lens, base),
+            "image-opencv": (lens, base),
             "keypoints": (lens, keypoints),
             "ignored": (Dataset.open(ignored_root), base),
             "rectified": (rectified, base),
         }
-        for variant, (dataset, config) in runs.items():
-            scores = run_variant(dataset, config, root / f"run_{variant}")
+        for variant in args.variants:
+            dataset, config = runs[variant]
+            swap = opencv_rectification() if variant == "image-opencv" else nullcontext()
+            with swap:
+                scores = run_variant(dataset, config, root / f"run_{variant}")
             table[variant].append(scores)
             print(
-                f"seed {seed} {variant:9s} RMSE {scores['rmse_mm']:6.2f} mm, located "
+                f"seed {seed} {variant:12s} RMSE {scores['rmse_mm']:6.2f} mm, located "
                 f"{scores['located']:5.1f} %, true steps accepted {scores['steps_ok']:5.1f} %, "
                 f"median step error {scores['step_mm']:.3f} mm",
                 flush=True,
@@ -106,7 +152,7 @@ def main() -> None:
         "| step error [mm] | / rectified |"
     )
     print("|---|---|---|---|---|---|---|")
-    for variant in VARIANTS:
+    for variant in args.variants:
         rmse, step = median(variant, "rmse_mm"), median(variant, "step_mm")
         print(
             f"| {variant} | {rmse:.2f} | {rmse / median('rectified', 'rmse_mm'):.2f} "

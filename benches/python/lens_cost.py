@@ -1,9 +1,10 @@
 """Cost of removing lens distortion (issue 17) against bare ORB (gray conversion +
 ``cv2.ORB.detectAndCompute`` with the default profile's settings) on the same images in the same
 run: the keypoints undistorted (``ground.undistort = "keypoints"``: the Rust Newton inverse of
-every keypoint) and the gray image rectified before ORB (``"image"``: one fixed-point
-``cv2.remap``). Work is CPU time of all threads (OpenCV's remap uses its thread pool), wall
-time beside it; medians of ``--repeats`` passes over the frames.
+every keypoint) and the gray image rectified before ORB (``"image"``: the Rust
+``RemapTable``, one core), beside the same rectification by ``cv2.remap`` with its fixed-point
+and its float maps (what gtslam used before; OpenCV's thread pool). Work is CPU time of all
+threads, wall time beside it; medians of ``--repeats`` passes over the frames.
 
     python benches/python/lens_cost.py --preset small-distorted --frames 20
 """
@@ -48,7 +49,13 @@ def main() -> None:
     keypoints = [
         np.asarray(cv2.KeyPoint.convert(orb.detect(gray, None)), np.float64) for gray in grays
     ]
-    rectified(grays[0], camera)  # the maps are built once per camera, before timing
+    rectified(grays[0], camera)  # the table is built once per camera, before timing
+    ideal = np.meshgrid(np.arange(camera.width, dtype=np.float64), np.arange(camera.height))
+    observed = camera.distortion.distort(np.column_stack([c.ravel() for c in ideal]), camera.K)
+    map_u, map_v = (
+        observed[:, k].reshape(camera.height, camera.width).astype(np.float32) for k in (0, 1)
+    )
+    fixed = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
 
     def bare_orb() -> None:
         for image in images:
@@ -62,7 +69,20 @@ def main() -> None:
         for gray in grays:
             rectified(gray, camera)
 
-    steps = {"bare ORB": bare_orb, "keypoints": undistort_keypoints, "image": rectify_images}
+    def opencv(maps: tuple[np.ndarray, np.ndarray]) -> Callable[[], None]:
+        def rectify() -> None:
+            for gray in grays:
+                cv2.remap(gray, *maps, cv2.INTER_LINEAR)
+
+        return rectify
+
+    steps = {
+        "bare ORB": bare_orb,
+        "keypoints": undistort_keypoints,
+        "image": rectify_images,
+        "image, cv2.remap fixed-point maps": opencv(fixed),
+        "image, cv2.remap float maps": opencv((map_u, map_v)),
+    }
     results = {name: timed(step, args.repeats) for name, step in steps.items()}
     orb_cpu, orb_wall = results["bare ORB"]
     count = len(images)

@@ -12,6 +12,7 @@ __all__ = [
     "GtslamError",
     "HistogramAccumulator",
     "PlaceDatabase",
+    "RemapTable",
     "RobustEstimate",
     "Vocabulary",
     "__version__",
@@ -96,6 +97,14 @@ def lens_pixels(
     coefficients: NDArray[np.float64],
     undistort: bool,
 ) -> NDArray[np.float64]: ...
+@final
+class RemapTable:
+    def __new__(
+        cls, map: NDArray[np.float32], source_width: int, source_height: int
+    ) -> RemapTable: ...
+    def remap(self, gray: NDArray[np.uint8]) -> NDArray[np.uint8]: ...
+    @property
+    def block_share(self) -> float: ...
 
 # --- estimate ------------------------------------------------------------------------------
 @final

@@ -9,7 +9,10 @@ rectified first, 0.126 mm for the same floor seen through a rectified camera.
 ``ground.undistort = "image"`` (the default) therefore rectifies the gray image before ORB;
 ``"keypoints"`` detects on the raw image and undistorts the keypoints (cheaper, less accurate).
 Rectifying keeps ``K``: the ideal image is the centre of the lens's view (barrel distortion
-shows more floor at the edges than the ideal image holds).
+shows more floor at the edges than the ideal image holds). The resampling is the Rust
+:class:`gtslam._core.RemapTable` (bilinear, 1/32-pixel positions as ``cv2.remap``'s fixed-point
+maps, within 1 DN of them): eight output pixels at a time from one small window of the source,
+about a tenth of ``cv2.remap``'s work on one core (benches/RESULTS.md, issue 17).
 """
 
 from __future__ import annotations
@@ -18,10 +21,10 @@ from dataclasses import replace
 from functools import lru_cache
 from typing import Literal
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from gtslam._core import RemapTable
 from gtslam.camera import Camera
 from gtslam.lens import Distortion
 
@@ -67,8 +70,8 @@ def rectified(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
     the lens never saw are 0. ``gray`` itself for a rectified camera."""
     if camera.distortion is None:
         return gray
-    fixed, fraction, _ = _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
-    return np.asarray(cv2.remap(gray, fixed, fraction, cv2.INTER_LINEAR), np.uint8)
+    table, _ = _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+    return table.remap(gray)
 
 
 def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
@@ -77,25 +80,23 @@ def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
     elsewhere; ``None`` when the lens saw every ideal pixel (barrel lenses, fisheyes)."""
     if camera.distortion is None:
         return None
-    return _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)[2]
+    return _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)[1]
 
 
 @lru_cache(maxsize=8)
 def _tables(
     K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> tuple[NDArray[np.int16], NDArray[np.uint16], NDArray[np.uint8] | None]:
-    """``cv2.remap``'s fixed-point maps from ideal pixels to observed ones, and
-    :func:`unseen_mask`, from one pass of the lens over every ideal pixel."""
+) -> tuple[RemapTable, NDArray[np.uint8] | None]:
+    """The resampling from ideal pixels to observed ones, and :func:`unseen_mask`, from one
+    pass of the lens over every ideal pixel."""
     K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
-    map_u = observed[:, 0].reshape(height, width).astype(np.float32)
-    map_v = observed[:, 1].reshape(height, width).astype(np.float32)
-    fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
+    table = RemapTable(observed.reshape(height, width, 2).astype(np.float32), width, height)
     lower, upper = SEEN_MARGIN_PX, np.array([width, height]) - 1 - SEEN_MARGIN_PX
     seen = ((observed >= lower) & (observed <= upper)).all(axis=1).reshape(height, width)
     mask = None
     if not seen.all():
         mask = np.where(seen, 255, 0).astype(np.uint8)
         mask.setflags(write=False)
-    return np.asarray(fixed), np.asarray(fraction), mask
+    return table, mask

@@ -82,6 +82,9 @@ pub enum GeometryError {
         /// Row coordinate.
         v: f64,
     },
+    /// A resampling map or image buffer whose size does not match.
+    #[error("invalid remap table or buffer: {0}")]
+    InvalidMap(String),
     /// A projection mode name other than `"exact"` or `"paper"`.
     #[error("unknown projection mode {0:?}; expected \"exact\" or \"paper\"")]
     UnknownMode(String),

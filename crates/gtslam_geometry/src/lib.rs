@@ -1,5 +1,6 @@
 //! Floor geometry for ground-texture SLAM: pixels projected onto the floor plane, the camera's
-//! field-of-view footprint, and the overlap area of convex polygons.
+//! field-of-view footprint, the overlap area of convex polygons, and the resampling of a lens's
+//! image to its ideal pinhole image.
 //!
 //! Points are [`nalgebra::Point2`] in metres in the robot frame (origin on the floor, x forward,
 //! y left, z up); cameras follow the dataset convention of docs/method.md §1.3 ([`FloorCamera`]).
@@ -21,7 +22,7 @@
 //! assert!((area - 0.72 * 1266.0 / 800.0 * 0.72 * 711.0 / 800.0).abs() < 1e-12);
 //! # Ok::<(), gtslam_geometry::GeometryError>(())
 //! ```
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)]
 #![warn(missing_docs)]
 
 mod error;
@@ -29,6 +30,7 @@ mod fov;
 mod ground;
 mod lens;
 mod polygon;
+mod remap;
 
 pub use error::{GeometryError, PolygonName, PolygonProblem};
 pub use fov::footprint;
@@ -38,3 +40,4 @@ pub use polygon::{
     intersect_convex_polygons, overlap_area, overlap_areas, simple_overlap_area, LENGTH_TOLERANCE,
     MAX_POLYGON_VERTICES,
 };
+pub use remap::{RemapTable, REMAP_FRACTION_STEPS};

@@ -129,6 +129,15 @@ pub fn readonly_f64_2d<'py>(
     readonly(obj, name, "float64", expected)
 }
 
+/// Extracts a read-only float32 3-D array.
+pub fn readonly_f32_3d<'py>(
+    obj: &Bound<'py, PyAny>,
+    name: &str,
+    expected: &str,
+) -> PyResult<numpy::PyReadonlyArray3<'py, f32>> {
+    readonly(obj, name, "float32", expected)
+}
+
 /// Rejects NaN and infinities, naming the first offending row.
 fn check_finite(values: impl Iterator<Item = f64>, name: &str, width: usize) -> PyResult<()> {
     for (i, v) in values.enumerate() {

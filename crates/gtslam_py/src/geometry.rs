@@ -1,9 +1,9 @@
 //! Bindings of `gtslam_geometry`: `ground_points`, `footprint`, `lens_pixels` (undistort or
-//! distort), `overlap_area`, `overlap_areas`, `simple_overlap_area`.
+//! distort), `overlap_area`, `overlap_areas`, `simple_overlap_area`, `RemapTable`.
 
 use gtslam_geometry::{
     footprint, overlap_area, overlap_areas, simple_overlap_area, Distortion, FloorCamera,
-    GeometryError, Intrinsics, Lens, LensModel, PolygonName, ProjectionMode,
+    GeometryError, Intrinsics, Lens, LensModel, PolygonName, ProjectionMode, RemapTable,
 };
 use nalgebra::Point2;
 use numpy::ndarray::Array2;
@@ -162,6 +162,84 @@ fn in_batch(error: GeometryError, first: usize) -> GeometryError {
     }
 }
 
+/// A fixed bilinear resampling of gray images (a lens's rectification).
+#[pyclass(frozen, name = "RemapTable", module = "gtslam._core")]
+pub struct PyRemapTable {
+    inner: RemapTable,
+}
+
+#[pymethods]
+impl PyRemapTable {
+    #[new]
+    fn new(
+        py: Python<'_>,
+        map: &Bound<'_, PyAny>,
+        source_width: i64,
+        source_height: i64,
+    ) -> PyResult<Self> {
+        const EXPECTED: &str = "(H, W, 2) (the source column and row of every output pixel)";
+        let map = convert::readonly_f32_3d(map, "map", EXPECTED)?;
+        let view = map.as_array();
+        let (height, width, two) = view.dim();
+        if two != 2 {
+            return Err(PyValueError::new_err(format!(
+                "map must have shape {EXPECTED}, got {:?}",
+                view.dim()
+            )));
+        }
+        let (map_u, map_v): (Vec<f32>, Vec<f32>) = view
+            .outer_iter()
+            .flat_map(|row| row.outer_iter().map(|p| (p[0], p[1])).collect::<Vec<_>>())
+            .unzip();
+        let (source_width, source_height) = (
+            image_size(source_width, "source_width")? as usize,
+            image_size(source_height, "source_height")? as usize,
+        );
+        let inner = py
+            .detach(|| RemapTable::new(&map_u, &map_v, width, height, source_width, source_height))
+            .into_py_result()?;
+        Ok(Self { inner })
+    }
+
+    /// `gray` (uint8, `(source_height, source_width)`) resampled to `(H, W)`.
+    fn remap<'py>(
+        &self,
+        py: Python<'py>,
+        gray: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let (width, height) = self.inner.source_size();
+        let expected = format!("({height}, {width})");
+        let array = convert::readonly_u8(gray, "gray", &expected)?;
+        let view = convert::gray_view(&array, "gray")?;
+        if view.dim() != (height, width) {
+            return Err(PyValueError::new_err(format!(
+                "gray must have the table's source shape {expected}, got {:?}",
+                view.dim()
+            )));
+        }
+        let (out_width, out_height) = self.inner.size();
+        let contiguous: Vec<u8>;
+        let source = if let Some(slice) = view.as_slice() {
+            slice
+        } else {
+            contiguous = view.iter().copied().collect();
+            &contiguous
+        };
+        let mut output = vec![0; out_width * out_height];
+        py.detach(|| self.inner.remap(source, &mut output))
+            .into_py_result()?;
+        let output = Array2::from_shape_vec((out_height, out_width), output)
+            .map_err(|e| PyValueError::new_err(format!("internal: {e}")))?;
+        Ok(output.into_pyarray(py))
+    }
+
+    /// The share of output pixels resampled in windows rather than one at a time.
+    #[getter]
+    fn block_share(&self) -> f64 {
+        self.inner.block_share()
+    }
+}
+
 /// Adds this module's functions and classes to `_core`.
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(ground_points_py, m)?)?;
@@ -170,5 +248,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(overlap_areas_py, m)?)?;
     m.add_function(wrap_pyfunction!(simple_overlap_area_py, m)?)?;
     m.add_function(wrap_pyfunction!(lens_pixels_py, m)?)?;
+    m.add_class::<PyRemapTable>()?;
     Ok(())
 }
