@@ -2,7 +2,8 @@
 ``cv2.ORB.detectAndCompute`` with the default profile's settings) on the same images in the same
 run: the keypoints undistorted (``ground.undistort = "keypoints"``: the Rust Newton inverse of
 every keypoint) and the gray image rectified before ORB (``"image"``: the Rust
-``RemapTable``, one core), beside the same rectification by ``cv2.remap`` with its fixed-point
+``RemapTable``, one core), plus what the photometric check's thumbnail costs in the ideal
+geometry beyond a plain one; beside the same rectification by ``cv2.remap`` with its fixed-point
 and its float maps (what gtslam used before; OpenCV's thread pool). Work is CPU time of all
 threads, wall time beside it; medians of ``--repeats`` passes over the frames.
 
@@ -19,6 +20,7 @@ from time import perf_counter, process_time
 import cv2
 import numpy as np
 from gtslam.config import Config
+from gtslam.photometric import IdealThumbnails, thumbnail
 from gtslam.rectify import rectified
 from gtslam.synthetic import Scene
 from gtslam.synthetic.presets import PRESETS
@@ -69,6 +71,16 @@ def main() -> None:
         for gray in grays:
             rectified(gray, camera)
 
+    ideal_thumbnails = IdealThumbnails(camera)
+
+    def plain_thumbnails() -> None:
+        for image in images:
+            thumbnail(image)
+
+    def lens_thumbnails() -> None:
+        for image in images:
+            ideal_thumbnails(image)
+
     def opencv(maps: tuple[np.ndarray, np.ndarray]) -> Callable[[], None]:
         def rectify() -> None:
             for gray in grays:
@@ -80,6 +92,8 @@ def main() -> None:
         "bare ORB": bare_orb,
         "keypoints": undistort_keypoints,
         "image": rectify_images,
+        "thumbnail": plain_thumbnails,
+        "thumbnail in ideal geometry": lens_thumbnails,
         "image, cv2.remap fixed-point maps": opencv(fixed),
         "image, cv2.remap float maps": opencv((map_u, map_v)),
     }
@@ -93,6 +107,11 @@ def main() -> None:
     )
     print("| step | work per frame [ms] | / bare ORB | wall per frame [ms] | / bare ORB |")
     print("|---|---|---|---|---|")
+    thumbnail_cpu = results["thumbnail in ideal geometry"][0] - results["thumbnail"][0]
+    results["the thumbnail's lens work (difference)"] = (
+        thumbnail_cpu,
+        results["thumbnail in ideal geometry"][1] - results["thumbnail"][1],
+    )
     for name, (cpu, wall) in results.items():
         print(
             f"| {name} | {1000 * cpu / count:.3f} | {cpu / orb_cpu:.3f} | "

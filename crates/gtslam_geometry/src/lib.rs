@@ -22,6 +22,8 @@
 //! assert!((area - 0.72 * 1266.0 / 800.0 * 0.72 * 711.0 / 800.0).abs() < 1e-12);
 //! # Ok::<(), gtslam_geometry::GeometryError>(())
 //! ```
+// `deny`, not `forbid`: the one `unsafe` is calling the AVX2 resampling once the CPU was checked
+// to have AVX2 (remap.rs); the kernel itself is safe code.
 #![deny(unsafe_code)]
 #![warn(missing_docs)]
 

@@ -338,10 +338,9 @@ mod avx2 {
         _mm256_castsi256_si128, _mm256_cmpeq_epi16, _mm256_extracti128_si256, _mm256_maddubs_epi16,
         _mm256_mulhrs_epi16, _mm256_or_si256, _mm256_packus_epi16, _mm256_set1_epi16,
         _mm256_set_m128i, _mm256_shuffle_epi8, _mm256_slli_epi16, _mm256_srli_epi16,
-        _mm256_sub_epi16, _mm_cvtsi128_si64, _mm_set_epi32, _mm_set_epi64x,
+        _mm256_sub_epi16, _mm_cvtsi128_si64, _mm_prefetch, _mm_set_epi32, _mm_set_epi64x,
+        _MM_HINT_T0,
     };
-
-    use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
 
     use super::{Block, RemapTable, BLOCK};
 
