@@ -12,7 +12,15 @@ import pytest
 import reference
 from gtslam.camera import Camera
 from gtslam.errors import ConfigError
-from gtslam.features import PAPER_ORB, Features, OrbConfig, extract_features
+from gtslam.features import (
+    PAPER_ORB,
+    SPREAD_GRID,
+    Features,
+    OrbConfig,
+    extract_features,
+    features_in,
+    spread_keypoints,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import NDArray
@@ -211,3 +219,77 @@ def test_orb_config_accepts_exactly_the_valid_range(
     else:
         with pytest.raises(ConfigError):
             OrbConfig(scale_factor=scale_factor, **kwargs)
+
+
+def _spread_reference(
+    points: NDArray[np.float64], response: NDArray[np.float64], shape: tuple[int, int], count: int
+) -> set[int]:
+    """Independent reference of ``spread_keypoints``: per cell its strongest ``quota``, then the
+    strongest of the rest."""
+    columns, rows = SPREAD_GRID
+    height, width = shape
+    quota = count // (columns * rows)
+    cell_of = [
+        (min(int(x * columns / width), columns - 1), min(int(y * rows / height), rows - 1))
+        for x, y in points
+    ]
+    chosen: set[int] = set()
+    for cell in set(cell_of):
+        members = [i for i, c in enumerate(cell_of) if c == cell]
+        members.sort(key=lambda i: (-response[i], i))
+        chosen.update(members[:quota])
+    rest = sorted(set(range(len(points))) - chosen, key=lambda i: (-response[i], i))
+    chosen.update(rest[: max(count - len(chosen), 0)])
+    return chosen
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(0, 400),
+    count=st.integers(1, 300),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_spread_keypoints_keep_each_cells_share_then_the_strongest(
+    n: int, count: int, seed: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    shape = (int(rng.integers(20, 800)), int(rng.integers(20, 1400)))
+    # Clustered points, so that some cells are crowded and others empty; distinct responses.
+    centre = rng.uniform((0, 0), (shape[1], shape[0]), (3, 2))
+    points = np.clip(
+        centre[rng.integers(0, 3, n)] + rng.normal(0, shape[1] / 8, (n, 2)),
+        0,
+        (shape[1] - 1, shape[0] - 1),
+    )
+    response = rng.permutation(n).astype(np.float64) + 1.0
+    keypoints = [
+        cv2.KeyPoint(float(x), float(y), 31.0, -1.0, float(r))
+        for (x, y), r in zip(points, response, strict=True)
+    ]
+    chosen = spread_keypoints(keypoints, shape, count)
+    assert len(chosen) == min(n, count)
+    index = {id(k): i for i, k in enumerate(keypoints)}
+    picked = {index[id(k)] for k in chosen}
+    assert len(picked) == len(chosen)  # each at most once
+    assert picked == _spread_reference(points, response, shape, count)
+
+
+def test_spread_features_cover_the_quiet_part_of_the_image() -> None:
+    """On an image whose right half has strong new stripes (tape), ORB's strongest corners sit
+    on the stripes; spread, the quiet carpet of the left half keeps its share."""
+    image = textured(11)
+    quiet = (0.5 * image.astype(np.float64) + 64).astype(np.uint8)  # low contrast carpet
+    image = quiet.copy()
+    for x in range(WIDTH // 2, WIDTH, 60):
+        image[:, x : x + 25] = 255  # bright tape strips with hard edges
+        image[::40, x : x + 25] = 0
+    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    camera = tilted_camera()
+    plain = features_in(gray, camera, PAPER_ORB, "exact")
+    spread = features_in(gray, camera, PAPER_ORB, "exact", spread=True)
+    left = lambda f: float((f.keypoints_px[:, 0] < WIDTH / 2).mean())  # noqa: E731
+    assert len(spread.points_m) >= 0.95 * len(plain.points_m)
+    assert left(plain) < 0.05  # measured 0.1 %
+    assert left(spread) > 0.45  # measured 50 %: 20 of the 40 cells
+    assert spread.descriptors.shape == (len(spread.points_m), 32)
+    assert np.allclose(spread.points_m, camera.ground_points(spread.keypoints_px))

@@ -13,7 +13,7 @@ import pytest
 from gtslam.cli import main
 from gtslam.config import Config
 from gtslam.dataset import Dataset
-from gtslam.errors import FrameError
+from gtslam.errors import ConfigError, FrameError
 from gtslam.localizing import localize_dataset
 from gtslam.runner import dataset_vocabulary, run_dataset
 
@@ -52,8 +52,9 @@ def test_a_read_only_map_localises_the_last_session_and_is_not_changed(
     assert _digest(small_map) == before
     err_m, _ = result.errors()
     known = np.isfinite(err_m)
-    # 30 of 40 measured; much of the rest sees new tape the map does not hold.
-    assert known.mean() >= 0.725
+    # 31 of 40 measured (30 without the second look, checks.localize_second_look; other seeds
+    # gain more, benches/RESULTS.md); much of the rest sees new tape the map does not hold.
+    assert known.mean() >= 0.75
     assert (err_m[known] <= 0.02).all()
     for answer in result.answers:
         if answer is not None:
@@ -116,6 +117,41 @@ def test_a_floor_the_map_never_saw_is_unknown(tiny_map: Path, tmp_path: Path) ->
     assert all(answer is None for answer in result.answers)
 
 
+def test_the_second_look_is_taken_only_when_the_first_finds_nothing(
+    tiny_dataset: Dataset, tiny_map: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from gtslam import Slam
+    from gtslam.observation import Observer
+    from gtslam.synthetic import generate_dataset
+
+    looks: list[int] = []
+    original = Observer.second_look
+
+    def counted(self: Observer, observation: object) -> object:
+        looks.append(1)
+        return original(self, observation)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Observer, "second_look", counted)
+    mapped = tiny_dataset.sessions[0]  # frames the map holds: the first look answers most
+    other = generate_dataset(tmp_path / "other", "tiny", seed=7, progress=False).sessions[0]
+    with Slam.open(tiny_map, readonly=True) as slam:
+        answers = [slam.localize(mapped[k].image()) for k in range(len(mapped))]
+        known = sum(a is not None for a in answers)
+        assert known > 0
+        assert len(looks) == len(answers) - known  # only for the frames the first left open
+        looks.clear()
+        assert slam.localize(other[0].image()) is None
+        assert looks == [1]
+        # A prepared observation keeps its image: the second look can be taken.
+        looks.clear()
+        assert slam.localize(slam.observe(other[1].image())) is None
+        assert looks == [1]
+    off = Config.from_dict({"checks": {"localize_second_look": False}}, Config.default("kld"))
+    assert not off.checks.localize_second_look
+    with pytest.raises(ConfigError, match=r"checks\.localize_second_look"):
+        Config.from_dict({"checks": {"localize_second_look": "yes"}}, Config.default("kld"))
+
+
 def test_bad_poses_are_refused(tiny_dataset: Dataset, tiny_map: Path) -> None:
     from gtslam import Slam
 
@@ -165,7 +201,7 @@ def test_the_aliased_last_session_is_localised_within_2_cm_or_not_at_all(
     path = _map(dataset, tmp_path)
     result = localize_dataset(path, dataset, [dataset.sessions[-1].session], progress=False)
     err_m, _ = result.errors()
-    # The issue asks 90 %; 82 % of these frames register with three map frames at all
-    # (benches/RESULTS.md, "Issue 16"). None is wrong.
-    assert (err_m <= 0.02).sum() >= 0.75 * len(err_m)  # NaN (unknown) counts as not within
+    # The issue asks 90 %: 80 % on this seed, 93 % over five (benches/RESULTS.md, "Issue 16").
+    # None is wrong.
+    assert (err_m <= 0.02).sum() >= 0.78 * len(err_m)  # NaN (unknown) counts as not within
     assert not (err_m > 0.02).any()

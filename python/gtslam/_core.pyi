@@ -97,6 +97,7 @@ def lens_pixels(
     coefficients: NDArray[np.float64],
     undistort: bool,
 ) -> NDArray[np.float64]: ...
+
 @final
 class RemapTable:
     def __new__(

@@ -397,7 +397,10 @@ class ChecksConfig:
     agree as an ambiguous fit must. A fragment attaches to the map (or to an older fragment)
     once ``attach_loops`` verified loops agree on where it lies, within ``attach_tolerance_m``
     and ``attach_tolerance_rad``. :meth:`gtslam.Slam.localize` answers a global call once
-    ``localize_fits`` verified fits to distinct map frames agree within the same tolerances.
+    ``localize_fits`` verified fits to distinct map frames agree within the same tolerances;
+    when they do not and ``localize_second_look`` is on, the image's features are found again
+    spread over the image (:func:`gtslam.features.spread_keypoints`) and searched once more,
+    one agreeing fit more needed.
     """
 
     enabled: bool = True
@@ -419,6 +422,7 @@ class ChecksConfig:
     attach_tolerance_m: float = 0.02
     attach_tolerance_rad: float = 0.02
     localize_fits: int = 3
+    localize_second_look: bool = True
 
     def __post_init__(self) -> None:
         _flag("checks.enabled", self.enabled)
@@ -448,6 +452,7 @@ class ChecksConfig:
             raise _fail("checks.loose_ratio", "must be <= 1", self.loose_ratio)
         _integer("checks.attach_loops", self.attach_loops, 1, 1000, "a loop count")
         _integer("checks.localize_fits", self.localize_fits, 1, 1000, "a fit count")
+        _flag("checks.localize_second_look", self.localize_second_look)
         _number("checks.attach_tolerance_m", self.attach_tolerance_m, 0.0)
         _number("checks.attach_tolerance_rad", self.attach_tolerance_rad, 0.0)
 

@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 import threading
 import warnings
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any, Literal
 
 import cv2
@@ -26,7 +27,22 @@ from gtslam.rectify import feature_camera, feature_image
 if TYPE_CHECKING:
     from gtslam.camera import Camera
 
-__all__ = ["PAPER_ORB", "Features", "OrbConfig", "camera_gray", "extract_features"]
+__all__ = [
+    "PAPER_ORB",
+    "SPREAD_CANDIDATES",
+    "SPREAD_GRID",
+    "Features",
+    "OrbConfig",
+    "camera_gray",
+    "extract_features",
+    "spread_keypoints",
+]
+
+#: The grid (columns, rows) over which a second look spreads its features
+#: (:func:`spread_keypoints`): cells of 158 x 142 pixels on the paper's 1266 x 711 images.
+SPREAD_GRID = (8, 5)
+#: Corners ORB is asked for, per feature kept, before they are spread.
+SPREAD_CANDIDATES = 5
 
 _SCORE_TYPES = {"harris": cv2.ORB_HARRIS_SCORE, "fast": cv2.ORB_FAST_SCORE}
 
@@ -279,14 +295,21 @@ def features_in(
     orb: OrbConfig,
     mode: Literal["exact", "paper"],
     mask: NDArray[np.uint8] | None = None,
+    spread: bool = False,
 ) -> Features:
     """:func:`extract_features` of a gray image of ``camera``'s size whose pixels ``camera``
     projects (a raw image, or a rectified one with the rectified camera), ORB restricted to
-    ``mask``'s non-zero pixels when given."""
+    ``mask``'s non-zero pixels when given; with ``spread`` the features are spread over the
+    image (:func:`spread_keypoints`)."""
     problem = orb.pyramid_problem(camera.width, camera.height)
     if problem is not None:
         raise ConfigError(problem)
-    keypoints, descriptors = _detector(orb).detectAndCompute(gray, mask)
+    if spread:
+        many = _detector(replace(orb, nfeatures=SPREAD_CANDIDATES * orb.nfeatures))
+        chosen = spread_keypoints(many.detect(gray, mask), gray.shape, orb.nfeatures)
+        keypoints, descriptors = _detector(orb).compute(gray, chosen)
+    else:
+        keypoints, descriptors = _detector(orb).detectAndCompute(gray, mask)
     # KeyPoint.convert reads every point in C++ (0.04 ms against 0.6 ms for a Python loop).
     pixels = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float64).reshape(-1, 2)
     if descriptors is None:
@@ -297,3 +320,35 @@ def features_in(
         descriptors=_read_only(np.ascontiguousarray(descriptors, dtype=np.uint8)),
         keypoints_px=_read_only(pixels),
     )
+
+
+def spread_keypoints(
+    keypoints: Sequence[cv2.KeyPoint],
+    shape: tuple[int, ...],
+    count: int,
+    grid: tuple[int, int] = SPREAD_GRID,
+) -> list[cv2.KeyPoint]:
+    """At most ``count`` of ``keypoints`` (of an image of ``shape``) spread over the image:
+    the strongest ``count // cells`` of each cell of a ``grid`` (columns, rows), then the
+    strongest of the rest up to ``count``; strongest first within each part.
+
+    ORB keeps the image's strongest corners, which on a floor partly covered by something new
+    (tape, a repair) sit on the new part: the known floor between keeps few features and a
+    fit to the map finds too few matches. Spread, every part of the image keeps its share."""
+    if not keypoints:
+        return []
+    columns, rows = grid
+    height, width = shape[:2]
+    pixels = np.asarray(cv2.KeyPoint.convert(keypoints), dtype=np.float64).reshape(-1, 2)
+    response = np.fromiter((k.response for k in keypoints), np.float64, len(keypoints))
+    column = np.clip((pixels[:, 0] * columns / width).astype(np.int64), 0, columns - 1)
+    row = np.clip((pixels[:, 1] * rows / height).astype(np.int64), 0, rows - 1)
+    cell = row * columns + column
+    order = np.lexsort((-response, cell))  # by cell, strongest first within each
+    first_of_cell = np.searchsorted(cell[order], np.arange(columns * rows))
+    rank = np.arange(len(order)) - first_of_cell[cell[order]]
+    quota = count // (columns * rows)
+    share, rest = order[rank < quota], order[rank >= quota]
+    rest = rest[np.argsort(-response[rest], kind="stable")][: max(count - len(share), 0)]
+    chosen = np.concatenate([share[np.argsort(-response[share], kind="stable")], rest])
+    return [keypoints[i] for i in chosen[:count]]

@@ -22,6 +22,7 @@ from gtslam.errors import FrameError
 from gtslam.fragments import agreeing_links
 from gtslam.loop_closing import covariance_gate
 from gtslam.mapstate import MapState
+from gtslam.observation import Observer
 from gtslam.records import Observation, StageTimes
 from gtslam.registration import MotionPrior, Registrar, View
 from gtslam.se2 import as_array, between, compose, inverse, pose2
@@ -79,11 +80,16 @@ class Localizer:
         agreement, ``checks.motion_sigmas`` for a tracked one).
     registrar : Registrar
         Registration with the configuration's checks.
+    observer : Observer, optional
+        The map's observer: it finds the features of a second look.
     """
 
-    def __init__(self, config: Config, registrar: Registrar) -> None:
+    def __init__(
+        self, config: Config, registrar: Registrar, observer: Observer | None = None
+    ) -> None:
         self._config = config
         self._registrar = registrar
+        self._observer = observer
         self._table: tuple[int, dict[int, NDArray[np.float64]]] = (-1, {})
 
     def localize(
@@ -97,7 +103,9 @@ class Localizer:
         """The pose of ``observation`` in ``state``'s world, or ``None`` when the verified fits
         do not agree on one. With ``prior`` (a world pose, e.g. the previous answer) and
         ``wheel_odometry`` (the motion since it, ``prior_from_now``) the call is tracked, and
-        global when tracking finds nothing.
+        global when tracking finds nothing. A global search that finds no answer is made
+        once more with the image's features spread over it (``checks.localize_second_look``,
+        given the observer and an observation that keeps its image).
 
         Candidates are verified in order; a verified fit at a place not seen yet puts the map
         frames nearest that place first in the queue (they see the same floor, and confirm
@@ -109,8 +117,26 @@ class Localizer:
             tracked = self._search(state, observation, where, queue, predicted, 1, times)
             if tracked is not None:
                 return tracked
-        queue = deque(self._global_candidates(state, observation, where))
         needed = self._config.checks.localize_fits
+        found = self._global(state, observation, where, needed, times)
+        if found is None and self._observer and self._config.checks.localize_second_look:
+            again = self._observer.second_look(observation)
+            if again is not None:
+                # One fit more: with three, the second look answered 2 of 300 frames of
+                # another floor of the same tiles, with four none (benches/RESULTS.md).
+                found = self._global(state, again, where, needed + 1, times)
+        return found
+
+    def _global(
+        self,
+        state: MapState,
+        observation: Observation,
+        where: dict[int, NDArray[np.float64]],
+        needed: int,
+        times: StageTimes,
+    ) -> Localization | None:
+        """A global search: place recognition's candidates, ``needed`` fits agreeing."""
+        queue = deque(self._global_candidates(state, observation, where))
         return self._search(state, observation, where, queue, None, needed, times)
 
     def _search(

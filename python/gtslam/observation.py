@@ -58,6 +58,19 @@ class Observer:
         found = Observation(features, None, None, seconds, self._key, None, image_bgr, gray)
         return found if features_only else self._completed(found)
 
+    def second_look(self, observation: Observation) -> Observation | None:
+        """``observation`` with its features found again spread over the image
+        (:func:`gtslam.features.spread_keypoints`), for a localisation the first features
+        could not answer; ``None`` when it keeps no image."""
+        if observation.image is None:
+            return None
+        gray, mask = feature_image(
+            camera_gray(observation.image, self._camera), self._camera, self._view
+        )
+        projection = self._config.ground.projection
+        features = features_in(gray, self._view, self._config.orb, projection, mask, spread=True)
+        return replace(observation, features=features)
+
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
         """``image_bgr``'s complete observation, or ``image_bgr`` itself (completed) when it is
         one made with this observer's settings (``ValueError`` otherwise)."""

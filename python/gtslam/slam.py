@@ -120,7 +120,7 @@ class Slam:
         self._odometry = Odometry(config, registrar)
         view = feature_camera(camera, config.ground.undistort)  # what the features cover
         self._loops = LoopCloser(config, view.footprint(config.ground.projection), registrar)
-        self._localizer = Localizer(config, Registrar(config, camera, guided=False))
+        self._localizer = Localizer(config, Registrar(config, camera, guided=False), self._observer)
         self._restored_snapshots: dict[int, NDArray[np.float64]] = {}
         self._lock = threading.RLock()
         self._closed = False
