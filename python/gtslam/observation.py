@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.errors import FrameError
-from gtslam.features import camera_gray, features_in
+from gtslam.features import Features, camera_gray, features_in
 from gtslam.photometric import IdealThumbnails
 from gtslam.records import Observation
 from gtslam.rectify import feature_camera, feature_image
@@ -46,12 +46,7 @@ class Observer:
         start = perf_counter()
         try:
             self._config.policy.signal.check(image_bgr)
-            # Converted (and rectified) once, for ORB and the thumbnail.
-            gray, mask = feature_image(
-                camera_gray(image_bgr, self._camera), self._camera, self._view
-            )
-            projection = self._config.ground.projection
-            features = features_in(gray, self._view, self._config.orb, projection, mask)
+            features, gray = self._features(image_bgr)
         except ValueError as error:
             raise FrameError(str(error)) from error
         seconds = perf_counter() - start
@@ -64,12 +59,17 @@ class Observer:
         could not answer; ``None`` when it keeps no image."""
         if observation.image is None:
             return None
-        gray, mask = feature_image(
-            camera_gray(observation.image, self._camera), self._camera, self._view
-        )
+        return replace(observation, features=self._features(observation.image, spread=True)[0])
+
+    def _features(
+        self, image_bgr: NDArray[np.uint8], spread: bool = False
+    ) -> tuple[Features, NDArray[np.uint8]]:
+        """The image's features and the gray image ORB looked at (converted and rectified
+        once, for ORB and the thumbnail)."""
+        gray, mask = feature_image(camera_gray(image_bgr, self._camera), self._camera, self._view)
         projection = self._config.ground.projection
-        features = features_in(gray, self._view, self._config.orb, projection, mask, spread=True)
-        return replace(observation, features=features)
+        features = features_in(gray, self._view, self._config.orb, projection, mask, spread)
+        return features, gray
 
     def take(self, image_bgr: NDArray[np.uint8] | Observation) -> Observation:
         """``image_bgr``'s complete observation, or ``image_bgr`` itself (completed) when it is
