@@ -469,7 +469,10 @@ def test_overlap_areas_edge_inputs() -> None:
 
 # --- properties ------------------------------------------------------------------------------
 
-coordinate = st.floats(-2.0, 2.0)
+# Rounded to 1e-9 m: shapely's hull of points 1e-277 and 1e-151 off a line kept them, visiting
+# one after the far end of the edge it lies on (not a boundary order: a spike); vertices 1e-9
+# apart remain possible.
+coordinate = st.floats(-2.0, 2.0).map(lambda v: round(v, 9))
 rectangles = st.builds(
     lambda x, y, t, w, h: rectangle(np.array([x, y]), t, (w, h)),
     coordinate,
@@ -509,6 +512,16 @@ def test_property_symmetric_and_bounded(a: Array, b: Array) -> None:
     theta=0.0,
     x=1.0,
     y=0.0,
+)
+# And a vertex doubled 1e-7 apart: rotated and moved, the rounding turned the short edge by 1e-9,
+# which the convexity check read as a left turn in a right-turning polygon (refused as not
+# convex until the check allowed for the coordinates' rounding).
+@example(
+    a=np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]),
+    b=np.array([[1.0559497443981639e-07, 0.0], [0.0, 0.0], [0.0, 1.0], [1.0, 0.0]]),
+    theta=2.8303468781729233,
+    x=-1.423361549121465,
+    y=1.7945977885489754,
 )
 def test_property_invariant_under_rigid_motion(
     a: Array, b: Array, theta: float, x: float, y: float

@@ -91,7 +91,9 @@ impl<'a> Convex<'a> {
             max,
         };
         if !polygon.is_collinear(tolerance) {
-            polygon.orientation = turning_direction(vertices, tolerance)?;
+            // What rounding a coordinate of this size may move a vertex by.
+            let precision = 8.0 * f64::EPSILON * min.coords.amax().max(max.coords.amax());
+            polygon.orientation = turning_direction(vertices, tolerance, precision)?;
         }
         Ok(polygon)
     }
@@ -122,8 +124,16 @@ impl<'a> Convex<'a> {
 }
 
 /// +1 if a non-collinear polygon turns left at every vertex and winds once, -1 if it turns
-/// right, else [`PolygonProblem::NotConvex`]. Edges shorter than `tolerance` are skipped.
-fn turning_direction(vertices: &[Point2<f64>], tolerance: f64) -> Result<f64, PolygonProblem> {
+/// right, else [`PolygonProblem::NotConvex`]. Edges shorter than `tolerance` are skipped; a
+/// turn counts as straight within [`ANGLE_TOLERANCE`] plus what moving each vertex by
+/// `precision` (the coordinates' rounding) can turn its edges by: a short edge of a polygon far
+/// from the origin points in a direction known only so well (a rectangle with a vertex doubled
+/// 2e-7 apart, rotated by 0.5 rad around a point 2 m away, turned the wrong way by 1e-9).
+fn turning_direction(
+    vertices: &[Point2<f64>],
+    tolerance: f64,
+    precision: f64,
+) -> Result<f64, PolygonProblem> {
     let n = vertices.len();
     let edges = (0..n)
         .map(|i| vertices[(i + 1) % n] - vertices[i])
@@ -135,9 +145,10 @@ fn turning_direction(vertices: &[Point2<f64>], tolerance: f64) -> Result<f64, Po
     let (mut first_sign, mut last_sign) = (0_i8, 0_i8);
     let mut turn = |a: &Vector2<f64>, b: &Vector2<f64>| {
         let sine = a.perp(b) / (a.norm() * b.norm());
-        if sine > ANGLE_TOLERANCE {
+        let straight = ANGLE_TOLERANCE + precision * (1.0 / a.norm() + 1.0 / b.norm());
+        if sine > straight {
             left = true;
-        } else if sine < -ANGLE_TOLERANCE {
+        } else if sine < -straight {
             right = true;
         } else if a.dot(b) < 0.0 {
             reversal = true;
@@ -149,7 +160,7 @@ fn turning_direction(vertices: &[Point2<f64>], tolerance: f64) -> Result<f64, Po
             None => first = Some(edge),
         }
         previous = Some(edge);
-        if edge.y.abs() > ANGLE_TOLERANCE * edge.norm() {
+        if edge.y.abs() > ANGLE_TOLERANCE * edge.norm() + precision {
             let sign = if edge.y > 0.0 { 1 } else { -1 };
             if last_sign != 0 && sign != last_sign {
                 crossings += 1;
@@ -607,6 +618,37 @@ mod tests {
             err.err().map(|e| e.to_string()),
             Some("polys[1]: a polygon needs at least 3 vertices, got 2".to_owned())
         );
+    }
+
+    #[test]
+    fn a_short_edge_far_from_the_origin_keeps_its_polygon_convex() -> Result<(), GeometryError> {
+        // A triangle with a vertex doubled 1e-7 apart, rotated and moved (what hypothesis
+        // found): the rounding of the moved coordinates turns the short edge by ~1e-9, which
+        // read as a left turn in a right-turning polygon.
+        let b = pts(&[
+            (-1.423_361_649_642_896_2, 1.794_597_820_886_886_5),
+            (-1.423_361_549_121_465, 1.794_597_788_548_975_4),
+            (-1.729_606_342_289_241, 0.842_644_992_104_936_4),
+            (-2.375_314_345_565_504, 2.100_842_581_716_751_3),
+        ]);
+        let a = pts(&[
+            (-0.794_262_754_315_557_6, 2.117_451_790_187_107),
+            (-1.746_215_550_759_596_7, 2.423_696_583_354_883),
+            (-2.052_460_343_927_372_8, 1.471_743_786_910_843_8),
+            (-1.100_507_547_483_333_5, 1.165_498_993_743_068),
+        ]);
+        // The unmoved pair (the unit square and the triangle of legs 1) overlap by 0.25 m².
+        assert!((overlap_area(&a, &b)? - 0.25).abs() < 1e-9);
+        // A real reflex vertex on a short edge is still refused.
+        let reflex = pts(&[
+            (0.0, 0.0),
+            (1e-3, 1e-3),
+            (2e-3, 0.0),
+            (1.0, 1.0),
+            (0.0, 1.0),
+        ]);
+        assert!(overlap_area(&a, &reflex).is_err());
+        Ok(())
     }
 
     #[test]
