@@ -5,10 +5,12 @@ refusals."""
 from __future__ import annotations
 
 from dataclasses import replace
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
 import pytest
+from gtslam import rectify
 from gtslam._core import RemapTable
 from gtslam.lens import Distortion
 from gtslam.rectify import rectified
@@ -115,6 +117,24 @@ def test_rectified_is_the_table_and_within_1_dn_of_opencv() -> None:
     gray = texture(np.random.default_rng(2), camera.height, camera.width)
     map_uv = lens_map(LENSES["barrel k1 = -0.3"], camera.width, camera.height)
     assert np.abs(rectified(gray, camera).astype(np.int64) - opencv(gray, map_uv)).max() <= 1
+
+
+def test_without_the_vector_kernel_rectify_falls_back_to_opencv(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On a CPU without AVX2 (ARM) the table would compute every pixel alone, 25 times slower:
+    ``rectify`` resamples with ``cv2.remap``'s fixed-point maps there."""
+    lens = LENSES["fisheye"]
+    camera = replace(PAPER_RIG.camera(), distortion=lens)
+    gray = texture(np.random.default_rng(5), camera.height, camera.width)
+    expected = opencv(gray, lens_map(lens, camera.width, camera.height))
+    assert RemapTable.accelerated()  # this machine runs the kernel; pretend it does not
+    monkeypatch.setattr(rectify, "RemapTable", SimpleNamespace(accelerated=lambda: False))
+    rectify._tables.cache_clear()
+    try:
+        assert np.array_equal(rectified(gray, camera), expected)
+    finally:
+        rectify._tables.cache_clear()
 
 
 def test_bad_arguments_are_refused_with_names() -> None:

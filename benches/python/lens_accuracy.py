@@ -3,12 +3,13 @@
 keypoints undistorted instead (``ground.undistort = "keypoints"``), with the lens ignored
 (``camera_distortion.txt`` removed), and the same set rendered through the rectified pinhole
 camera with the same ``K`` (``gtslam synth --rectified``); ``image-opencv`` rectifies with
-``cv2.remap``'s fixed-point maps instead of the Rust ``RemapTable`` (what gtslam did before
-it), to show the table loses nothing; ``--variants`` picks some. Reports the evaluation's position
-RMSE (per-session snapshots, as the README's tables), the share of frames located, the share of
-true odometry steps accepted and the median position error of the accepted steps (a measure
-with far less spread than the RMSE, which one session's drift dominates), per seed and as
-medians; the ratio of each variant's RMSE and step error to the rectified set's.
+``cv2.remap``'s fixed-point maps instead of the Rust ``RemapTable`` (``gtslam.rectify``'s
+fallback without AVX2, and what gtslam did before), to show the table loses nothing;
+``--variants`` picks some. Reports the evaluation's position RMSE (per-session snapshots, as the
+README's tables), the share of frames located, the share of true odometry steps accepted and
+the median position error of the accepted steps (a measure with far less spread than the RMSE,
+which one session's drift dominates), per seed and as medians; the ratio of each variant's
+RMSE and step error to the rectified set's.
 
     python benches/python/lens_accuracy.py --seeds 0 1 2 3 --out /tmp/lens
 """
@@ -22,18 +23,15 @@ import shutil
 import statistics
 from collections.abc import Iterator
 from contextlib import contextmanager, nullcontext
-from functools import cache
 from pathlib import Path
+from types import SimpleNamespace
 
-import cv2
 import numpy as np
 from gtslam import rectify
-from gtslam.camera import Camera
 from gtslam.config import Config
 from gtslam.dataset import Dataset
 from gtslam.evaluation.rundata import ground_truth
 from gtslam.layout import CAMERA_DISTORTION_FILE
-from gtslam.lens import Distortion
 from gtslam.runner import dataset_vocabulary, run_dataset
 from gtslam.se2 import between
 from gtslam.synthetic import generate_dataset
@@ -43,34 +41,18 @@ from run_scores import scored_run
 VARIANTS = ("image", "image-opencv", "keypoints", "ignored", "rectified")
 
 
-@cache
-def _opencv_maps(
-    K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> tuple[NDArray[np.int16], NDArray[np.uint16]]:
-    K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
-    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height))
-    observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
-    map_u, map_v = (observed[:, k].reshape(u.shape).astype(np.float32) for k in (0, 1))
-    fixed, fraction = cv2.convertMaps(map_u, map_v, cv2.CV_16SC2)
-    return np.asarray(fixed), np.asarray(fraction)
-
-
 @contextmanager
 def opencv_rectification() -> Iterator[None]:
-    """``gtslam.rectify.rectified`` done by ``cv2.remap`` with fixed-point maps meanwhile."""
-
-    def with_opencv(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
-        if camera.distortion is None:
-            return gray
-        maps = _opencv_maps(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
-        return np.asarray(cv2.remap(gray, *maps, cv2.INTER_LINEAR), np.uint8)
-
-    original = rectify.rectified
-    rectify.rectified = with_opencv
+    """``gtslam.rectify``'s fallback meanwhile (``cv2.remap`` with fixed-point maps, what runs
+    on a CPU without AVX2, and what gtslam used before the Rust table)."""
+    original = rectify.RemapTable
+    setattr(rectify, "RemapTable", SimpleNamespace(accelerated=lambda: False))  # noqa: B010
+    rectify._tables.cache_clear()
     try:
         yield
     finally:
-        rectify.rectified = original
+        setattr(rectify, "RemapTable", original)  # noqa: B010
+        rectify._tables.cache_clear()
 
 
 def run_variant(dataset: Dataset, config: Config, out: Path) -> dict[str, float]:

@@ -12,15 +12,18 @@ Rectifying keeps ``K``: the ideal image is the centre of the lens's view (barrel
 shows more floor at the edges than the ideal image holds). The resampling is the Rust
 :class:`gtslam._core.RemapTable` (bilinear, 1/32-pixel positions as ``cv2.remap``'s fixed-point
 maps, within 1 DN of them): eight output pixels at a time from one small window of the source,
-about a tenth of ``cv2.remap``'s work on one core (benches/RESULTS.md, issue 17).
+about a tenth of ``cv2.remap``'s work on one core (benches/RESULTS.md, issue 17). Its vector
+kernel needs x86-64 with AVX2; elsewhere (ARM) ``cv2.remap`` with fixed-point maps does it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
-from functools import lru_cache
+from functools import lru_cache, partial
 from typing import Literal
 
+import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -70,8 +73,8 @@ def rectified(gray: NDArray[np.uint8], camera: Camera) -> NDArray[np.uint8]:
     the lens never saw are 0. ``gray`` itself for a rectified camera."""
     if camera.distortion is None:
         return gray
-    table, _ = _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
-    return table.remap(gray)
+    resample, _ = _tables(camera.K.tobytes(), camera.width, camera.height, camera.distortion)
+    return resample(gray)
 
 
 def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
@@ -86,17 +89,30 @@ def unseen_mask(camera: Camera) -> NDArray[np.uint8] | None:
 @lru_cache(maxsize=8)
 def _tables(
     K_bytes: bytes, width: int, height: int, distortion: Distortion
-) -> tuple[RemapTable, NDArray[np.uint8] | None]:
-    """The resampling from ideal pixels to observed ones, and :func:`unseen_mask`, from one
-    pass of the lens over every ideal pixel."""
+) -> tuple[Callable[[NDArray[np.uint8]], NDArray[np.uint8]], NDArray[np.uint8] | None]:
+    """The resampling from ideal pixels to observed ones (:class:`RemapTable` where its vector
+    kernel runs, else ``cv2.remap``), and :func:`unseen_mask`, from one pass of the lens over
+    every ideal pixel."""
     K = np.frombuffer(K_bytes, np.float64).reshape(3, 3)
     u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
     observed = distortion.distort(np.column_stack([u.ravel(), v.ravel()]), K)
-    table = RemapTable(observed.reshape(height, width, 2).astype(np.float32), width, height)
+    map_uv = observed.reshape(height, width, 2).astype(np.float32)
+    resample: Callable[[NDArray[np.uint8]], NDArray[np.uint8]]
+    if RemapTable.accelerated():
+        resample = RemapTable(map_uv, width, height).remap
+    else:
+        fixed, fraction = cv2.convertMaps(map_uv[..., 0], map_uv[..., 1], cv2.CV_16SC2)
+        resample = partial(_opencv_remap, fixed=np.asarray(fixed), fraction=np.asarray(fraction))
     lower, upper = SEEN_MARGIN_PX, np.array([width, height]) - 1 - SEEN_MARGIN_PX
     seen = ((observed >= lower) & (observed <= upper)).all(axis=1).reshape(height, width)
     mask = None
     if not seen.all():
         mask = np.where(seen, 255, 0).astype(np.uint8)
         mask.setflags(write=False)
-    return table, mask
+    return resample, mask
+
+
+def _opencv_remap(
+    gray: NDArray[np.uint8], fixed: NDArray[np.int16], fraction: NDArray[np.uint16]
+) -> NDArray[np.uint8]:
+    return np.asarray(cv2.remap(gray, fixed, fraction, cv2.INTER_LINEAR), np.uint8)

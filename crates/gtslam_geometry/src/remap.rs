@@ -224,6 +224,21 @@ impl RemapTable {
         (self.source_width, self.source_height)
     }
 
+    /// Whether [`Self::remap`] runs its vector kernel on this CPU (x86-64 with AVX2). Without
+    /// it every block is computed pixel by pixel, about 25 times slower: a caller with another
+    /// resampler for such CPUs should use it there.
+    #[must_use]
+    pub fn accelerated() -> bool {
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx2")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    }
+
     /// The share of output pixels resampled in windows (the rest one at a time).
     #[must_use]
     pub fn block_share(&self) -> f64 {
@@ -261,7 +276,7 @@ impl RemapTable {
 
     fn remap_blocks(&self, source: &[u8], output: &mut [u8]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
+        if Self::accelerated() {
             #[allow(unsafe_code)]
             // SAFETY: the CPU supports AVX2, the only feature `avx2::remap_blocks` enables.
             unsafe {

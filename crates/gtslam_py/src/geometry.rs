@@ -233,6 +233,13 @@ impl PyRemapTable {
         Ok(output.into_pyarray(py))
     }
 
+    /// Whether this CPU runs the vector kernel (x86-64 with AVX2); without it `remap` is about
+    /// 25 times slower.
+    #[staticmethod]
+    fn accelerated() -> bool {
+        RemapTable::accelerated()
+    }
+
     /// The share of output pixels resampled in windows rather than one at a time.
     #[getter]
     fn block_share(&self) -> f64 {
