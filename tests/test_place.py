@@ -39,6 +39,9 @@ def clustered_images(seed: int, images: int = 24, per_image: int = 60) -> Images
 
 
 IMAGES = clustered_images(1)
+#: Scores are sums of weights in units of 2^-31, each off by less than one unit: within this
+#: of the real-valued L1 score for up to 1 000 shared words.
+SCORE_ATOL = 1000 * 2.0**-31
 VOCABULARY = Vocabulary.train(IMAGES, k=4, levels=3, seed=0)
 TREE = VOCABULARY.tree()
 
@@ -123,11 +126,11 @@ def test_score_matches_the_numpy_reference() -> None:
     for i, j in [(0, 1), (0, 0), (2, 7), (5, 11), (3, 23)]:
         a, b = IMAGES[i], IMAGES[j]
         expected = l1_score_ref(reference_vector(TREE, a), reference_vector(TREE, b))
-        assert VOCABULARY.score(a, b) == pytest.approx(expected, abs=1e-12)
+        assert VOCABULARY.score(a, b) == pytest.approx(expected, abs=SCORE_ATOL)
         assert VOCABULARY.score(b, a) == VOCABULARY.score(a, b)
         va, vb = VOCABULARY.transform(a), VOCABULARY.transform(b)
         assert VOCABULARY.score(va, vb) == VOCABULARY.score(a, b)
-    assert VOCABULARY.score(IMAGES[4], IMAGES[4]) == pytest.approx(1.0, abs=1e-12)
+    assert VOCABULARY.score(IMAGES[4], IMAGES[4]) == pytest.approx(1.0, abs=SCORE_ATOL)
 
 
 def test_score_of_disjoint_vectors_is_zero() -> None:
@@ -152,7 +155,7 @@ def test_score_is_in_unit_interval_and_matches_reference(
     score = VOCABULARY.score(a, b)
     assert 0.0 <= score <= 1.0
     expected = l1_score_ref(reference_vector(TREE, a), reference_vector(TREE, b))
-    assert score == pytest.approx(expected, abs=1e-12)
+    assert score == pytest.approx(expected, abs=SCORE_ATOL)
 
 
 def test_malformed_vectors_are_rejected() -> None:
@@ -209,7 +212,7 @@ def test_a_stored_frame_finds_itself_first() -> None:
     for i, image in enumerate(IMAGES):
         best, score = database.query(image, top_k=1)[0]
         assert best == i
-        assert score == pytest.approx(1.0, abs=1e-12)
+        assert score == pytest.approx(1.0, abs=SCORE_ATOL)
 
 
 def test_vectors_and_descriptors_are_interchangeable() -> None:
@@ -417,7 +420,7 @@ def test_reads_a_dbow2_yaml_vocabulary(tmp_path: Path) -> None:
         expected = l1_score_ref(
             reference_vector(tree, IMAGES[i]), reference_vector(tree, IMAGES[j])
         )
-        assert loaded.score(IMAGES[i], IMAGES[j]) == pytest.approx(expected, abs=1e-12)
+        assert loaded.score(IMAGES[i], IMAGES[j]) == pytest.approx(expected, abs=SCORE_ATOL)
 
 
 def test_refuses_unsupported_dbow2_configurations() -> None:

@@ -118,29 +118,50 @@ impl BowVector {
     ///
     /// For L1-normalised vectors `‖v − w‖₁ = 2 − Σ_common (|vᵢ| + |wᵢ| − |vᵢ − wᵢ|)` (Nistér
     /// and Stewénius 2006), and for positive weights each term is `2·min(vᵢ, wᵢ)`, so the score
-    /// is `Σ_common min(vᵢ, wᵢ)`: only shared words cost anything. The sum runs over shared words
-    /// in increasing id order, the order the database accumulates in, so both give bit-identical
-    /// scores.
+    /// is `Σ_common min(vᵢ, wᵢ)`: only shared words cost anything. The weights are summed as
+    /// integers in units of 2⁻³¹ ([`fixed_weight`]): the sum is exact in any order, so the
+    /// database, which accumulates word by word, gives bit-identical scores. Each weight is off
+    /// by less than 2⁻³¹, a score by less than `n · 2⁻³¹` for `n` shared words.
     pub fn score(&self, other: &Self) -> f64 {
-        let (mut i, mut j, mut score) = (0, 0, 0.0);
+        let (mut i, mut j, mut sum) = (0, 0, 0u64);
         while i < self.words.len() && j < other.words.len() {
             match self.words[i].cmp(&other.words[j]) {
                 std::cmp::Ordering::Less => i += 1,
                 std::cmp::Ordering::Greater => j += 1,
                 std::cmp::Ordering::Equal => {
-                    score += self.weights[i].min(other.weights[j]);
+                    let (a, b) = (
+                        fixed_weight(self.weights[i]),
+                        fixed_weight(other.weights[j]),
+                    );
+                    sum += u64::from(a.min(b));
                     i += 1;
                     j += 1;
                 }
             }
         }
-        clamp_score(score)
+        fixed_score(sum)
     }
 }
 
-/// Clamps an accumulated score to `[0, 1]` (rounding can push `Σ min` a few ulps above 1).
-pub(crate) fn clamp_score(score: f64) -> f64 {
-    score.clamp(0.0, 1.0)
+/// One in the fixed-point units scores are summed in (2³¹: a weight in `(0, 1]` fits a `u32`).
+const FIXED_ONE: f64 = 2_147_483_648.0;
+
+/// A weight in `(0, 1]` in units of 2⁻³¹, rounded to nearest, at least 1 (a word that is there
+/// always counts).
+pub(crate) fn fixed_weight(weight: f64) -> u32 {
+    // In range by the vectors' invariant; the float-to-int cast saturates anyway.
+    ((weight * FIXED_ONE).round() as u32).max(1)
+}
+
+/// The weight a [`fixed_weight`] stands for.
+pub(crate) fn weight_of_fixed(fixed: u32) -> f64 {
+    f64::from(fixed) / FIXED_ONE
+}
+
+/// The score of a fixed-point sum, clamped to `[0, 1]` (rounding can put `Σ min` a few units
+/// above one).
+pub(crate) fn fixed_score(sum: u64) -> f64 {
+    (sum as f64 / FIXED_ONE).clamp(0.0, 1.0)
 }
 
 #[cfg(test)]
@@ -199,11 +220,13 @@ mod tests {
             let s = a.score(&b);
             prop_assert!((0.0..=1.0).contains(&s));
             prop_assert_eq!(s, b.score(&a));
+            // Each weight is off by less than one unit of 2⁻³¹ (fixed_weight).
+            let unit = 2f64.powi(-31);
             if !a.is_empty() && !b.is_empty() {
-                prop_assert!((s - dense_score(&a, &b)).abs() < 1e-12);
+                prop_assert!((s - dense_score(&a, &b)).abs() <= a.len().min(b.len()) as f64 * unit);
             }
             if !a.is_empty() {
-                prop_assert!((a.score(&a) - 1.0).abs() < 1e-12);
+                prop_assert!((a.score(&a) - 1.0).abs() <= a.len() as f64 * unit);
                 let rebuilt = BowVector::new(a.words().to_vec(), a.weights().to_vec());
                 prop_assert_eq!(rebuilt, Ok(a));
             }

@@ -3,7 +3,7 @@
 use std::cmp::Ordering;
 use std::sync::Arc;
 
-use crate::bow::{clamp_score, BowVector};
+use crate::bow::{fixed_score, fixed_weight, weight_of_fixed, BowVector};
 use crate::codec::{Reader, Writer};
 use crate::descriptor::Descriptor;
 use crate::error::{corrupt, PlaceError};
@@ -46,20 +46,25 @@ pub struct PlaceMatch {
     pub score: f64,
 }
 
-/// The entries that contain one word, in increasing id order, with that word's weight in each.
-#[derive(Debug, Clone, Default, PartialEq)]
-struct Postings {
-    entries: Vec<u32>,
-    weights: Vec<f64>,
+/// One entry that contains a word, with the word's weight in it in units of 2⁻³¹
+/// ([`fixed_weight`]): eight bytes, the two read together.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Posting {
+    entry: u32,
+    weight: u32,
 }
+
+/// The entries that contain one word, in increasing id order.
+type Postings = Vec<Posting>;
 
 /// An inverted-index database of bag-of-words vectors (DBoW2's `TemplatedDatabase` without the
 /// direct index, as the authors use it).
 ///
 /// Each word keeps a posting list of `(entry, weight)`; a query walks only the lists of its own
 /// words and accumulates `Σ min(qᵢ, dᵢ)`, which equals the L1 score `1 − ½‖q − d‖₁` for
-/// L1-normalised vectors (see [`BowVector::score`]) and is bit-identical to it. The cost is
-/// proportional to the postings of the query's words, not to the database size.
+/// L1-normalised vectors (see [`BowVector::score`]) and is bit-identical to it: both sum the
+/// weights as integers in units of 2⁻³¹. The cost is proportional to the postings of the
+/// query's words, not to the database size.
 ///
 /// # Examples
 /// ```
@@ -152,9 +157,10 @@ impl PlaceDatabase {
             });
         };
         for (word, weight) in vector.iter() {
-            let postings = &mut self.postings[word as usize];
-            postings.entries.push(id);
-            postings.weights.push(weight);
+            self.postings[word as usize].push(Posting {
+                entry: id,
+                weight: fixed_weight(weight),
+            });
         }
         if !vector.is_empty() {
             self.scored_end = next as usize;
@@ -194,25 +200,30 @@ impl PlaceDatabase {
         if cutoff == 0 || config.top_k == Some(0) {
             return Ok(Vec::new());
         }
-        let mut scores = vec![0.0f64; cutoff];
+        // At most 2³¹ + (words) units per entry (Σ min ≤ Σ q = 1 and one unit of rounding per
+        // word): a u32 holds it, half the bytes a u64 would move.
+        let mut sums = vec![0u32; cutoff];
         for (word, q) in vector.iter() {
             let postings = &self.postings[word as usize];
-            // Entries are in increasing order: the first one at or past the cutoff ends the
-            // list, with no search for where the cutoff falls.
-            for (&entry, &weight) in postings.entries.iter().zip(&postings.weights) {
-                let Some(score) = scores.get_mut(entry as usize) else {
-                    break;
-                };
-                *score += q.min(weight);
+            // Entries are in increasing order: those before the cutoff are a prefix.
+            let end = match postings.last() {
+                Some(last) if last.entry as usize >= cutoff => {
+                    postings.partition_point(|p| (p.entry as usize) < cutoff)
+                }
+                _ => postings.len(),
+            };
+            let q = fixed_weight(q);
+            for posting in &postings[..end] {
+                sums[posting.entry as usize] += posting.weight.min(q);
             }
         }
-        let mut results: Vec<PlaceMatch> = scores
+        let mut results: Vec<PlaceMatch> = sums
             .iter()
             .enumerate()
-            .filter(|&(_, &s)| s > 0.0)
-            .map(|(id, &s)| PlaceMatch {
+            .filter(|&(_, &sum)| sum > 0)
+            .map(|(id, &sum)| PlaceMatch {
                 id: id as u32,
-                score: clamp_score(s),
+                score: fixed_score(u64::from(sum)),
             })
             .filter(|m| m.score >= config.min_score)
             .collect();
@@ -227,7 +238,8 @@ impl PlaceDatabase {
     /// The database in gtslam's binary format (version 1, little endian), self-contained: the
     /// magic `GTSLPDB\0`, the version, the length and bytes of the vocabulary
     /// ([`Vocabulary::to_bytes`]), the entry count, the word count and per word its posting
-    /// list (count, then entry id and weight per posting), then an FNV-1a 64 checksum.
+    /// list (count, then entry id and weight per posting; the weights as the multiples of 2⁻³¹
+    /// the database holds), then an FNV-1a 64 checksum.
     pub fn to_bytes(&self) -> Vec<u8> {
         let vocabulary = self.vocabulary.to_bytes();
         let mut w = Writer::new(DATABASE_MAGIC, VERSION);
@@ -236,17 +248,18 @@ impl PlaceDatabase {
         w.u32(self.len);
         w.len(self.postings.len());
         for postings in &self.postings {
-            w.len(postings.entries.len());
-            for (&entry, &weight) in postings.entries.iter().zip(&postings.weights) {
-                w.u32(entry);
-                w.f64(weight);
+            w.len(postings.len());
+            for posting in postings {
+                w.u32(posting.entry);
+                w.f64(weight_of_fixed(posting.weight));
             }
         }
         w.finish()
     }
 
     /// Reads [`PlaceDatabase::to_bytes`] output, validating everything; queries on the result
-    /// give identical results to the original.
+    /// give identical results to the original (weights are rounded to multiples of 2⁻³¹, which
+    /// those the database wrote already are).
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, PlaceError> {
         let mut r = Reader::open(bytes, DATABASE_MAGIC, VERSION, "place database")?;
         let vocabulary_len = usize::try_from(r.u64()?)
@@ -266,14 +279,11 @@ impl PlaceDatabase {
         let mut postings = Vec::with_capacity(words);
         for word in 0..words {
             let n = r.count(12)?;
-            let mut list = Postings {
-                entries: Vec::with_capacity(n),
-                weights: Vec::with_capacity(n),
-            };
+            let mut list = Postings::with_capacity(n);
             for _ in 0..n {
                 let entry = r.u32()?;
                 let weight = r.f64()?;
-                if entry >= len || list.entries.last().is_some_and(|&last| last >= entry) {
+                if entry >= len || list.last().is_some_and(|last| last.entry >= entry) {
                     return Err(corrupt!(
                         "place database: word {word} lists entry {entry} out of order or \
                          beyond the {len} entries"
@@ -284,17 +294,20 @@ impl PlaceDatabase {
                         "place database: word {word} has weight {weight} outside (0, 1]"
                     ));
                 }
-                list.entries.push(entry);
-                list.weights.push(weight);
+                list.push(Posting {
+                    entry,
+                    weight: fixed_weight(weight),
+                });
             }
             postings.push(list);
         }
         r.finish()?;
         let scored_end = postings
             .iter()
-            .filter_map(|p| p.entries.last())
+            .filter_map(|p| p.last())
+            .map(|last| last.entry as usize + 1)
             .max()
-            .map_or(0, |&last| last as usize + 1);
+            .unwrap_or(0);
         Ok(Self {
             vocabulary: Arc::new(vocabulary),
             postings,
@@ -355,7 +368,7 @@ mod tests {
         for (i, image) in images.iter().enumerate() {
             let hits = db.query(image, &QueryConfig::default())?;
             assert_eq!(hits[0].id as usize, i);
-            assert!((hits[0].score - 1.0).abs() < 1e-12);
+            assert!((hits[0].score - 1.0).abs() <= image.len() as f64 * 2f64.powi(-31));
         }
         Ok(())
     }

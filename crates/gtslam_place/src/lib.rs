@@ -36,7 +36,7 @@
 //! db.add(&images[1])?;
 //! let hits = db.query(&images[2], &QueryConfig::default())?;
 //! assert_eq!(hits[0].id, 0);
-//! assert!((hits[0].score - 1.0).abs() < 1e-12);
+//! assert!((hits[0].score - 1.0).abs() < 1e-6);
 //! # Ok::<(), gtslam_place::PlaceError>(())
 //! ```
 #![deny(unsafe_code)]

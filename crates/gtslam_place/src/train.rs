@@ -452,7 +452,8 @@ pub(crate) mod tests {
                 prop_assert_eq!(&v, &back.transform(image));
                 prop_assert_eq!(&v, &vocabulary.transform(image));
                 if !v.is_empty() {
-                    prop_assert!((v.score(&v) - 1.0).abs() < 1e-12);
+                    // Each weight is off by less than one unit of 2⁻³¹ (fixed_weight).
+                    prop_assert!((v.score(&v) - 1.0).abs() <= v.len() as f64 * 2f64.powi(-31));
                 }
                 for other in &images {
                     let s = v.score(&vocabulary.transform(other));

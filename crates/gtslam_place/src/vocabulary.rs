@@ -375,7 +375,7 @@ impl Vocabulary {
     /// let v = vocabulary.transform(&images[0]);
     /// assert!(!v.is_empty());
     /// assert!((v.weights().iter().sum::<f64>() - 1.0).abs() < 1e-12);
-    /// assert!((v.score(&v) - 1.0).abs() < 1e-12);
+    /// assert!((v.score(&v) - 1.0).abs() < 1e-6);
     /// # Ok::<(), gtslam_place::PlaceError>(())
     /// ```
     pub fn transform(&self, descriptors: &[Descriptor]) -> BowVector {
