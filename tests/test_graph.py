@@ -13,6 +13,10 @@ from gtslam.config import BackendConfig
 from gtslam.features import extract_features
 from gtslam.graph import PoseGraph, anchor, covariance_model, pose2
 from gtslam.matching import match_features
+from gtslam.se2 import covariance_problem, positive_definite
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 
 BATCH = BackendConfig(solver="batch")
 ISAM2 = BackendConfig(solver="isam2")
@@ -118,6 +122,32 @@ def test_keys_are_plain_integers_beyond_a_few_sessions() -> None:
 def test_bad_covariance_is_refused(cov: np.ndarray, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         covariance_model(cov)
+
+
+@settings(max_examples=400, deadline=None)
+@given(
+    hnp.arrays(np.float64, (3, 3), elements=st.floats(-3.0, 3.0, allow_subnormal=False)),
+    st.floats(-1.0, 1.0),
+    st.integers(-12, 2),
+)
+def test_covariance_check_agrees_with_lapack(
+    factor: np.ndarray, shift: float, magnitude: int
+) -> None:
+    """A symmetric matrix passes exactly when LAPACK's Cholesky (NumPy) factorises it, away
+    from the boundary where rounding decides (the smallest eigenvalue within 1e-9 of 0); any
+    asymmetry beyond the tolerance fails."""
+    matrix = (factor @ factor.T + shift * np.eye(3)) * 10.0**magnitude
+    smallest = np.linalg.eigvalsh(matrix)[0] / max(np.abs(matrix).max(), 1e-300)
+    if abs(smallest) > 1e-9:
+        try:
+            np.linalg.cholesky(matrix)
+            expected = True
+        except np.linalg.LinAlgError:
+            expected = False
+        assert positive_definite(matrix) is expected
+    skewed = matrix.copy()
+    skewed[2, 0] += 1e-6 * max(np.abs(matrix).max(), 1e-6)
+    assert covariance_problem(skewed) == "a covariance must be symmetric"
 
 
 def test_robust_kernel_wraps_the_gaussian() -> None:

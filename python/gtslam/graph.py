@@ -31,7 +31,7 @@ from gtslam.healing import (
     rejected_factors,
 )
 from gtslam.records import MAP_GRAPH, GraphOp, OpKind
-from gtslam.se2 import pose2
+from gtslam.se2 import covariance_problem, pose2
 
 __all__ = ["PoseGraph", "anchor", "covariance_model", "pose2"]
 
@@ -46,14 +46,9 @@ def covariance_model(
     (GTSAM would accept it and produce garbage sigmas).
     """
     matrix = np.asarray(cov, dtype=np.float64)
-    if matrix.shape != (3, 3) or not np.isfinite(matrix).all():
-        raise ValueError(f"a covariance must be a finite 3x3 matrix, got shape {matrix.shape}")
-    if not np.allclose(matrix, matrix.T, rtol=1e-9, atol=1e-15):
-        raise ValueError("a covariance must be symmetric")
-    try:
-        np.linalg.cholesky(matrix)
-    except np.linalg.LinAlgError:
-        raise ValueError("a covariance must be positive definite") from None
+    problem = covariance_problem(matrix)
+    if problem is not None:
+        raise ValueError(problem)
     gaussian = gtsam.noiseModel.Gaussian.Covariance(0.5 * (matrix + matrix.T))
     estimators: dict[str, Any] = {
         "huber": gtsam.noiseModel.mEstimator.Huber,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from time import perf_counter
 
 import numpy as np
@@ -27,7 +28,7 @@ from gtslam.features import Features
 from gtslam.matching import Matches, match_features, match_guided
 from gtslam.photometric import Thumbnail, photometric_agreement
 from gtslam.records import Reason, StageTimes
-from gtslam.se2 import between, transform_points
+from gtslam.se2 import between, positive_definite, transform_points
 
 __all__ = [
     "MotionPrior",
@@ -213,7 +214,7 @@ class Registrar:
         if rows <= matcher.guided_sample or len(train.features) < 2:
             return None
         tick = perf_counter()
-        sample = np.linspace(0, rows - 1, matcher.guided_sample).astype(np.intp)
+        sample = _sample_rows(rows, matcher.guided_sample)
         descriptors = query.features.descriptors[sample]
         matches = match_features(descriptors, train.features, ratio)
         times.match_s += perf_counter() - tick
@@ -264,7 +265,7 @@ class Registrar:
         try:
             if not checks.enabled:
                 estimate = robust_fit(points_query, points_train, config.estimator)
-                usable = _positive_definite(estimate.cov)
+                usable = positive_definite(estimate.cov)
                 reason: Reason = "accepted" if usable else "estimation-failed"
                 verdict = Registration(
                     count, estimate if usable else None, reason, estimate.inliers
@@ -302,7 +303,7 @@ class Registrar:
             estimate = robust_fit(
                 points_query, points_train, config.estimator, checks.runner_up_search
             )
-            if not _positive_definite(estimate.cov):
+            if not positive_definite(estimate.cov):
                 verdict = Registration(count, None, "estimation-failed", estimate.inliers)
                 return first or verdict
             reason, ncc = self._check(
@@ -445,12 +446,9 @@ def robust_fit(
     )
 
 
-def _positive_definite(cov: ArrayLike) -> bool:
-    matrix = np.asarray(cov, dtype=np.float64)
-    if not np.isfinite(matrix).all():
-        return False
-    try:
-        np.linalg.cholesky(matrix)
-    except np.linalg.LinAlgError:
-        return False
-    return True
+@lru_cache(maxsize=64)
+def _sample_rows(rows: int, count: int) -> NDArray[np.intp]:
+    """``count`` rows spread evenly over ``rows`` (read-only; the same for every frame)."""
+    sample = np.linspace(0, rows - 1, count).astype(np.intp)
+    sample.flags.writeable = False
+    return sample

@@ -21,8 +21,10 @@ __all__ = [
     "as_array",
     "between",
     "compose",
+    "covariance_problem",
     "inverse",
     "pose2",
+    "positive_definite",
     "to_matrix4",
     "transform_points",
     "transform_polygons",
@@ -38,12 +40,42 @@ def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
     import gtsam  # only the graph needs GTSAM: the array helpers stay light to import
 
     if isinstance(pose, gtsam.Pose2):
-        values = np.array([pose.x(), pose.y(), pose.theta()])
+        x, y, theta = pose.x(), pose.y(), pose.theta()
     else:
         values = np.asarray(pose, dtype=np.float64)
-    if values.shape != (3,) or not np.isfinite(values).all():
+        if values.shape != (3,):
+            raise ValueError(f"a pose must be three finite numbers (x, y, theta), got {pose!r}")
+        x, y, theta = values.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(theta)):
         raise ValueError(f"a pose must be three finite numbers (x, y, theta), got {pose!r}")
-    return gtsam.Pose2(float(values[0]), float(values[1]), float(values[2]))
+    return gtsam.Pose2(x, y, theta)
+
+
+def covariance_problem(cov: ArrayLike) -> str | None:
+    """What keeps ``cov`` from being a covariance of a planar pose, or ``None``: it must be a
+    finite 3x3 matrix, symmetric (to 1e-9 relative) and positive definite (every pivot of its
+    Cholesky factorisation positive). Plain floats, not LAPACK: checking a fit or a factor
+    costs a microsecond instead of forty."""
+    matrix = np.asarray(cov, dtype=np.float64)
+    if matrix.shape != (3, 3):
+        return f"a covariance must be a finite 3x3 matrix, got shape {matrix.shape}"
+    (a, b, d), (b2, c, e), (d2, e2, f) = matrix.tolist()
+    if not all(map(math.isfinite, (a, b, d, b2, c, e, d2, e2, f))):
+        return "a covariance must be a finite 3x3 matrix, got non-finite entries"
+    pairs = ((b, b2), (d, d2), (e, e2))
+    if any(abs(u - v) > 1e-15 + 1e-9 * max(abs(u), abs(v)) for u, v in pairs):
+        return "a covariance must be symmetric"
+    # The pivots of the lower triangle's LDL^T: a, c - b^2/a, f - d^2/a - (e - d b/a)^2/p1.
+    p1 = c - b2 * b2 / a if a > 0.0 else -1.0
+    g = e2 - d2 * b2 / a if p1 > 0.0 else 0.0
+    if not (p1 > 0.0 and f - d2 * d2 / a - g * g / p1 > 0.0):
+        return "a covariance must be positive definite"
+    return None
+
+
+def positive_definite(cov: ArrayLike) -> bool:
+    """Whether ``cov`` is a covariance of a planar pose (:func:`covariance_problem`)."""
+    return covariance_problem(cov) is None
 
 
 def as_array(pose: gtsam.Pose2) -> NDArray[np.float64]:
