@@ -94,6 +94,24 @@ pub struct PlaceDatabase {
     scored_end: usize,
 }
 
+/// How many of the query's words ahead the start of a posting list is prefetched (measured on
+/// 4 000 frames of the `paper` floor: 4 and 16 less good, more lines than the first no better).
+const PREFETCH_WORDS_AHEAD: usize = 8;
+
+/// Asks the CPU to bring the cache line holding `value` in: a hint, no effect on any result.
+#[inline]
+fn prefetch<T>(value: &T) {
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    // SAFETY: `_mm_prefetch` needs SSE, part of every x86-64 CPU's baseline, and reads nothing.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(std::ptr::from_ref(value).cast::<i8>());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = value;
+}
+
 /// Best score first, then the smaller id: a total order, so results are deterministic.
 fn best_first(a: &PlaceMatch, b: &PlaceMatch) -> Ordering {
     b.score.total_cmp(&a.score).then(a.id.cmp(&b.id))
@@ -203,7 +221,15 @@ impl PlaceDatabase {
         // At most 2³¹ + (words) units per entry (Σ min ≤ Σ q = 1 and one unit of rounding per
         // word): a u32 holds it, half the bytes a u64 would move.
         let mut sums = vec![0u32; cutoff];
-        for (word, q) in vector.iter() {
+        let words = vector.words();
+        for (i, (word, q)) in vector.iter().enumerate() {
+            // The lists do not stay in the cache between frames: the start of the list a few
+            // words on is fetched while this one is summed (0.7-0.8x the time of a cold query).
+            if let Some(&ahead) = words.get(i + PREFETCH_WORDS_AHEAD) {
+                if let Some(first) = self.postings[ahead as usize].first() {
+                    prefetch(first);
+                }
+            }
             let postings = &self.postings[word as usize];
             // Entries are in increasing order: those before the cutoff are a prefix.
             let end = match postings.last() {

@@ -7,8 +7,9 @@
 //! that they are compiled inside the feature-enabled copy.
 
 /// Defines `fn $name(args) -> ret { body }` with the body compiled for hardware popcount
-/// where the CPU supports it (with `gtslam_geometry`'s AVX2 resampling, the only `unsafe` in the
-/// core crates: calling a function compiled for a CPU feature the CPU was checked to have).
+/// where the CPU supports it (with `gtslam_geometry`'s AVX2 resampling and the database's
+/// prefetch hint, the only `unsafe` in the core crates: calling a function compiled for a CPU
+/// feature the CPU was checked to have).
 macro_rules! popcnt_kernel {
     ($(#[$meta:meta])* fn $name:ident($($arg:ident: $ty:ty),* $(,)?) -> $ret:ty $body:block) => {
         $(#[$meta])*
