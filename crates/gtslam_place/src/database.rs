@@ -224,7 +224,7 @@ impl PlaceDatabase {
         let words = vector.words();
         for (i, (word, q)) in vector.iter().enumerate() {
             // The lists do not stay in the cache between frames: the start of the list a few
-            // words on is fetched while this one is summed (0.7-0.8x the time of a cold query).
+            // words on is fetched while this one is summed (0.85-0.93x the time of a cold query).
             if let Some(&ahead) = words.get(i + PREFETCH_WORDS_AHEAD) {
                 if let Some(first) = self.postings[ahead as usize].first() {
                     prefetch(first);
