@@ -54,8 +54,8 @@ def pose2(pose: ArrayLike | gtsam.Pose2) -> gtsam.Pose2:
 def covariance_problem(cov: ArrayLike) -> str | None:
     """What keeps ``cov`` from being a covariance of a planar pose, or ``None``: it must be a
     finite 3x3 matrix, symmetric (to 1e-9 relative) and positive definite (every pivot of its
-    Cholesky factorisation positive). Plain floats, not LAPACK: checking a fit or a factor
-    costs a microsecond instead of forty."""
+    Cholesky factorisation positive). Plain floats, not LAPACK: checking a fit costs about
+    3 us instead of 40 (a noise model 11 us instead of 48)."""
     matrix = np.asarray(cov, dtype=np.float64)
     if matrix.shape != (3, 3):
         return f"a covariance must be a finite 3x3 matrix, got shape {matrix.shape}"
